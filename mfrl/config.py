@@ -86,6 +86,9 @@ class AgentConfig:
     model: Literal["pooled", "per-rung", "mf-gp"] = "pooled"
     beta: float = 0.0  # fidelity bonus: reward added per rung between a borrowed model and this
     optimism: float = 0.0  # kappa: plan on r + kappa * sigma(s, a) (0: the thesis's mean model)
+    # Where the mean model says the goal is out of reach, act on r + explore * sigma(s, a) until
+    # it is in reach again (0: the thesis, which can loop for ever on a wrong, confident model).
+    explore: float = 10.0
     # R-max learners (rmax, rmax-mfrl; Cutler, Walsh & How):
     m: int = 5  # samples of a state-action before it is known (KWIK threshold)
     m_known: int = 40  # rmax-mfrl: move up after this many consecutive steps on known pairs
@@ -186,7 +189,7 @@ def validate(cfg: Config) -> None:
             raise ConfigError(f"agent.{key}", f"must be >= 0, got {getattr(a, key)}")
     _positive(cfg, "agent.history", a.history)
     _positive(cfg, "agent.update_every", a.update_every)
-    for key in ("beta", "optimism"):
+    for key in ("beta", "optimism", "explore"):
         if not getattr(a, key) >= 0:
             raise ConfigError(f"agent.{key}", f"must be >= 0, got {getattr(a, key)}")
     _positive(cfg, "agent.m", a.m)
@@ -325,6 +328,12 @@ def _describe(tp: Any) -> str:
 
 def load_config(path: str | Path | None = None, **overrides: Any) -> Config:
     """Read a TOML config (or the defaults) and apply top-level ``overrides`` (None = unset)."""
+    return load_dataclass(Config, path, overrides)
+
+
+def load_dataclass(cls: type, path: str | Path | None, overrides: dict[str, Any]) -> Any:
+    """Dataclass ``cls`` from a TOML file (or its defaults) with top-level ``overrides`` applied
+    (None = unset); a bad file or key is a :class:`ConfigError` naming the file and the key."""
     data: dict[str, Any] = {}
     source = None
     if path is not None:
@@ -339,7 +348,7 @@ def load_config(path: str | Path | None = None, **overrides: Any) -> Config:
         if value is not None:
             data[key] = value
     try:
-        return from_dict(Config, data, "")
+        return from_dict(cls, data, "")
     except ConfigError as e:
         if source:
             raise ConfigError(e.key, str(e).split(": ", 1)[1], source) from None

@@ -1,11 +1,13 @@
 """GP-MFRL on ladders of grid rungs (the learner's own behaviour; the CLI is in test_run.py)."""
 
 import numpy as np
+import pytest
 
 from mfrl.agents import make_agent
 from mfrl.config import load_config
 from mfrl.ladder import Ladder, resolve_rungs
 from mfrl.run import execute, prepare
+from mfrl.runlog import Sample
 from mfrl.scene import load_scene
 
 
@@ -81,3 +83,48 @@ def test_the_policy_avoids_a_wall_only_the_top_rung_has():
         grid.cell_of(agent.ladder.top.scene.start), goal
     )
     assert np.isfinite(agent.plan(agent.top).V).all()
+
+
+def _blocked(i: int, xy: tuple[float, float], action: int) -> Sample:
+    """A logged grid-rung sample in which ``action`` at ``xy`` did not move the vehicle."""
+    return Sample(
+        i=i,
+        rung="grid",
+        rung_index=0,
+        state=list(xy),
+        action=action,
+        next_state=list(xy),
+        reward=-20.0,
+        done=False,
+        variance=1.0,
+        info={"blocked": True},
+    )
+
+
+@pytest.mark.parametrize("explore", [0.0, 10.0])
+def test_explores_when_a_wrong_confident_model_puts_the_goal_out_of_reach(explore):
+    """Two noisy blocked moves into the goal (it is in the corner at (10, 10)) make the mean model
+    sure that the goal cannot be entered. The thesis's greedy agent then loops for ever; with
+    ``explore`` it samples where the model is uncertain until the goal is in reach again."""
+    agent = build(ladder="grid,grid", seed=0, agent={"explore": explore})
+    agent.observe(_blocked(0, (9.0, 10.0), 2), live=False)  # east into the goal
+    agent.observe(_blocked(1, (10.0, 9.0), 0), live=False)  # north into the goal
+    while not agent.done() and agent.n_samples < 1500:
+        agent.step()
+    if explore:
+        assert agent.converged and agent.goals_per_rung[1] > 0 and agent.exploring_steps > 0
+    else:
+        assert not agent.converged and agent.goals_per_rung == [0, 0]
+
+
+def test_converges_only_at_a_goal_reached_from_the_start():
+    agent = build(ladder="grid,grid", seed=0)
+    while agent.d != agent.top:
+        agent.step()
+    agent.V0 = (agent.top, agent.plan(agent.top, fresh=True).V.copy())  # values have settled
+    agent.from_start = False  # this episode began where the step up put the agent
+    agent.on_goal()
+    assert not agent.converged
+    agent.from_start = True
+    agent.on_goal()
+    assert agent.converged

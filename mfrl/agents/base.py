@@ -34,6 +34,8 @@ class Agent(ABC):
         self.episodes = 0
         self.episode_steps = 0
         self.converged = False
+        #: The current episode began at the start of its rung (not where a switch put it).
+        self.from_start = True
         self.ladder[self.d].reset()
 
     # --- what a learner supplies -----------------------------------------------------------
@@ -82,6 +84,7 @@ class Agent(ABC):
         self.switches.append(event)
         rung = self.ladder[to]
         rung.reset(position=self.ladder.rho(self.position, self.d, to))
+        self.from_start = False
         self.d = to
         if rung.grid.cells_of(rung.position)[0] == rung.goal_cell:
             # rho landed in the goal cell (a coarser grid's goal cell is larger): the episode is
@@ -92,6 +95,7 @@ class Agent(ABC):
     def _end_episode(self) -> None:
         self.episodes += 1
         self.episode_steps = 0
+        self.from_start = True
         self.ladder[self.d].reset()
 
     def step(self) -> Sample:

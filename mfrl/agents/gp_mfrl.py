@@ -7,7 +7,12 @@ in an epoch it moves up when the variances of the last ``L`` state-actions sum t
 The GP takes every sample; every ``n_U`` samples the current rung's posterior is brought up to
 date and the policy replanned, warm-started. At each goal the values are compared with those at
 the previous goal in the same rung; in the top rung a change of at most ``converge`` (relative to
-the largest value) ends learning.
+the largest value) ends learning, at a goal reached in an episode that began at the start.
+
+Where the mean model's value of the current state is no better than ``step / (1 - gamma)``, that
+of wandering for ever without reaching the goal, the agent acts on ``r + explore * sigma(s, a)``:
+one wrong, confident sample (a noisy rung's blocked move into the goal, say) would otherwise
+leave the greedy policy looping for ever, since nothing in Algorithm 3 sends it back there.
 
 Options beyond the thesis (``[agent]``, docs/config.md): ``model = "per-rung"`` keeps one GP per
 rung and plans each state-action of rung ``i`` with the highest rung whose variance there is
@@ -72,6 +77,8 @@ class GPMFRL(Agent):
                 DiscrepancyRungModel(self.mf, i, r.grid, r.dt, s) for i, (r, s) in enumerate(rungs)
             ]
         self.plans: list[Plan | None] = [None] * len(ladder)
+        self.explore_plans: list[Plan | None] = [None] * len(ladder)
+        self.exploring_steps = 0
         self.epoch = 0
         self.history: deque[float] = deque(maxlen=cfg.agent.history)
         self.V0: tuple[int, np.ndarray] | None = None
@@ -96,14 +103,15 @@ class GPMFRL(Agent):
         )
 
     # --- planning ----------------------------------------------------------------------------
-    def _tabular(self, d: int) -> TabularModel:
+    def _tabular(self, d: int, optimism: float | None = None) -> TabularModel:
         """Rung ``d``'s MDP from its view, with the optional reward bonuses: optimism
         ``kappa * sigma(s, a)`` and, per rung, ``beta`` per rung a borrowed model lies below."""
         view, rung, a = self.views[d], self.ladder[d], self.cfg.agent
+        kappa = a.optimism if optimism is None else optimism
         tab = view.tabular(rung.scene.rewards, rung.goal_cell)
         bonus = np.zeros(tab.succ.shape[:2])
-        if a.optimism > 0:
-            bonus += a.optimism * np.sqrt(view.variance())
+        if kappa > 0:
+            bonus += kappa * np.sqrt(view.variance())
         if a.beta > 0 and isinstance(view, SelectedRungModel):
             bonus += a.beta * np.maximum(0, d - view.source())
         if not bonus.any():
@@ -122,11 +130,35 @@ class GPMFRL(Agent):
                 self.cfg.agent.vi_tol,
                 V0=None if prev is None else prev.V,
             )
+            self.explore_plans[d] = None
         return self.plans[d]  # type: ignore[return-value]
 
     def greedy(self, d: int, position: np.ndarray) -> int:
         cell = self.ladder[d].grid.cells_of(position)[0]
         return int(self.plan(d).policy[cell])
+
+    def out_of_reach(self, d: int, position: np.ndarray) -> bool:
+        """The mean model's value at ``position`` is no better than wandering for ever without
+        reaching the goal, ``step / (1 - gamma)``, within value iteration's error bound."""
+        a = self.cfg.agent
+        never = self.ladder[d].scene.rewards.step / (1.0 - a.gamma)
+        cell = self.ladder[d].grid.cells_of(position)[0]
+        return bool(self.plan(d).V[cell] <= never + a.vi_tol / (1.0 - a.gamma))
+
+    def act(self, d: int, position: np.ndarray) -> int:
+        """The greedy action of rung ``d``; the exploring plan's where the goal is out of reach."""
+        explore = self.cfg.agent.explore
+        if explore <= 0 or not self.out_of_reach(d, position):
+            return self.greedy(d, position)
+        if self.explore_plans[d] is None:
+            self.explore_plans[d] = value_iteration(
+                self._tabular(d, optimism=self.cfg.agent.optimism + explore),
+                self.cfg.agent.gamma,
+                self.cfg.agent.vi_tol,
+            )
+        self.exploring_steps += 1
+        cell = self.ladder[d].grid.cells_of(position)[0]
+        return int(self.explore_plans[d].policy[cell])  # type: ignore[union-attr]
 
     def policy(self) -> np.ndarray:
         return self.plan(self.top, fresh=True).policy
@@ -136,7 +168,7 @@ class GPMFRL(Agent):
         """Steps 3-12: move down or up the ladder, then the greedy action of the rung."""
         a = self.cfg.agent
         if self.multi_fidelity and self.d > 0:
-            action = self.greedy(self.d, self.position)
+            action = self.act(self.d, self.position)
             below = self.ladder[self.d - 1]
             lower = self.ladder.rho(self.position, self.d, self.d - 1)
             # The lower rung's goal cell is terminal there: it has nothing to teach about acting.
@@ -157,7 +189,7 @@ class GPMFRL(Agent):
         ):
             self.switch(self.d + 1, "up")
         state = self.position
-        action = self.greedy(self.d, state)
+        action = self.act(self.d, state)
         cell = self.ladder[self.d].grid.cells_of(state)[0]
         return action, float(self.views[self.d].variance()[cell, action])
 
@@ -195,7 +227,8 @@ class GPMFRL(Agent):
             change = float(np.max(np.abs(V_f - self.V0[1])))
             scale = float(np.max(np.abs(self.V0[1]))) or 1.0
             self.value_change = change / scale
-            if self.d == self.top and change <= self.cfg.agent.converge * scale:
+            settled = change <= self.cfg.agent.converge * scale
+            if self.d == self.top and self.from_start and settled:
                 self.converged = True
         self.V0 = (self.d, V_f.copy())
 
@@ -212,6 +245,7 @@ class GPMFRL(Agent):
             "model": self.cfg.agent.model,
             "gp_points_per_rung": [m.n for m in dict.fromkeys(self.models)],
             "value_change": self.value_change,
+            "exploring_steps": self.exploring_steps,
             "start_value": float(top.V[self.ladder.top.start_cell]),
             "gp": {
                 "n": gp.n_,

@@ -8,14 +8,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
 import tomli_w
 
-from mfrl.config import from_dict
+from mfrl.config import load_dataclass
 from mfrl.errors import ConfigError
 
 #: Horizontal beam directions of the quadrotor (body azimuth, degrees CCW from forward).
@@ -247,22 +246,4 @@ RUNGS = ("2d", "mujoco", "mujoco-wind")
 
 def load_gpq_config(path: str | Path | None = None, **overrides: Any) -> GPQRunConfig:
     """Read a TOML file (or the defaults), then apply top-level ``overrides`` (None = unset)."""
-    data: dict[str, Any] = {}
-    source = None
-    if path is not None:
-        source = str(path)
-        try:
-            data = tomllib.loads(Path(path).read_text())
-        except FileNotFoundError:
-            raise ConfigError("--config", f"no such file: {path}") from None
-        except tomllib.TOMLDecodeError as e:
-            raise ConfigError("--config", f"{path} is not valid TOML: {e}") from None
-    for key, value in overrides.items():
-        if value is not None:
-            data[key] = value
-    try:
-        return from_dict(GPQRunConfig, data, "")
-    except ConfigError as e:
-        if source:
-            raise ConfigError(e.key, str(e).split(": ", 1)[1], source) from None
-        raise
+    return load_dataclass(GPQRunConfig, path, overrides)

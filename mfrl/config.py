@@ -86,9 +86,10 @@ class AgentConfig:
     model: Literal["pooled", "per-rung", "mf-gp"] = "pooled"
     beta: float = 0.0  # fidelity bonus: reward added per rung between a borrowed model and this
     optimism: float = 0.0  # kappa: plan on r + kappa * sigma(s, a) (0: the thesis's mean model)
-    # Where the mean model says the goal is out of reach, act on r + explore * sigma(s, a) until
-    # it is in reach again (0: the thesis, which can loop for ever on a wrong, confident model).
-    explore: float = 10.0
+    # Where the mean model's value is no better than never reaching the goal, take the next
+    # `history` actions on r + explore * sigma(s, a) (0: the thesis, which can loop for ever on a
+    # wrong, confident model; docs/config.md).
+    explore: float = 0.0
     # R-max learners (rmax, rmax-mfrl; Cutler, Walsh & How):
     m: int = 5  # samples of a state-action before it is known (KWIK threshold)
     m_known: int = 40  # rmax-mfrl: move up after this many consecutive steps on known pairs

@@ -101,18 +101,26 @@ def _blocked(i: int, xy: tuple[float, float], action: int) -> Sample:
     )
 
 
-@pytest.mark.parametrize("explore", [0.0, 10.0])
+@pytest.mark.parametrize("explore", [0.0, 3.0])
 def test_explores_when_a_wrong_confident_model_puts_the_goal_out_of_reach(explore):
     """Two noisy blocked moves into the goal (it is in the corner at (10, 10)) make the mean model
     sure that the goal cannot be entered. The thesis's greedy agent then loops for ever; with
     ``explore`` it samples where the model is uncertain until the goal is in reach again."""
     agent = build(ladder="grid,grid", seed=0, agent={"explore": explore})
-    agent.observe(_blocked(0, (9.0, 10.0), 2), live=False)  # east into the goal
-    agent.observe(_blocked(1, (10.0, 9.0), 0), live=False)  # north into the goal
+    log = [_blocked(0, (9.0, 10.0), 2), _blocked(1, (10.0, 9.0), 0)]  # east, north into the goal
+    for s in log:
+        agent.observe(s, live=False)
     while not agent.done() and agent.n_samples < 1500:
-        agent.step()
+        log.append(agent.step())
     if explore:
-        assert agent.converged and agent.goals_per_rung[1] > 0 and agent.exploring_steps > 0
+        assert agent.converged and agent.goals_per_rung[1] > 0
+        marked = [s for s in log if s.info.get("exploring")]
+        assert len(marked) == agent.exploring_steps > 0
+        # A resumed run rebuilds the same state from the log.
+        replayed = build(ladder="grid,grid", seed=0, agent={"explore": explore})
+        for s in log:
+            replayed.observe(s, live=False)
+        assert replayed.exploring_steps == agent.exploring_steps and replayed.converged
     else:
         assert not agent.converged and agent.goals_per_rung == [0, 0]
 

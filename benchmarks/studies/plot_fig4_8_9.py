@@ -1,8 +1,8 @@
 """Thesis Figs. 4.8 and 4.9 from a sweep of fig4_8_9.toml: total samples, top-rung samples and
 the top rung's share against the grid rung's noise (median and IQR over seeds); gp-single (top
-rung only) is the reference line.
+rung only) is the reference line, from this sweep or from ``--reference``.
 
-    python benchmarks/studies/plot_fig4_8_9.py SWEEP_DIR [--tag grid]
+    python benchmarks/studies/plot_fig4_8_9.py SWEEP_DIR [--tag grid] [--reference SWEEP_DIR]
 """
 
 from __future__ import annotations
@@ -24,12 +24,16 @@ def main() -> None:
     ap.add_argument("sweep_dir", type=Path)
     ap.add_argument("--tag", default="grid")
     ap.add_argument("--out", type=Path, default=RESULTS)
+    ap.add_argument(
+        "--reference", type=Path, help="another sweep whose gp-single runs give the reference"
+    )
     args = ap.parse_args()
     rows, _ = load(args.sweep_dir)
     args.out.mkdir(parents=True, exist_ok=True)
     noises = sorted({r[KEY] for r in rows})
     mf = [r for r in rows if r["label"] == "gp-mfrl"]
-    ref = [r for r in rows if r["label"] == "gp-single"]
+    ref_rows = load(args.reference)[0] if args.reference else rows
+    ref = [r for r in ref_rows if r["label"] == "gp-single"]
     fig, axes = plt.subplots(1, 3, figsize=(15, 4))
     cols = [
         ("total_samples", "total samples (Fig. 4.8)"),

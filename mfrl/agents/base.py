@@ -36,6 +36,8 @@ class Agent(ABC):
         self.converged = False
         #: The current episode began at the start of its rung (not where a switch put it).
         self.from_start = True
+        #: What :meth:`choose` wants logged with the sample it chose (the sample's ``info``).
+        self.note: dict[str, Any] = {}
         self.ladder[self.d].reset()
 
     # --- what a learner supplies -----------------------------------------------------------
@@ -113,8 +115,9 @@ class Agent(ABC):
             reward=float(tr.reward),
             done=bool(tr.done),
             variance=float(variance),
-            info=_jsonable(tr.info),
+            info={**_jsonable(tr.info), **self.note},
         )
+        self.note = {}
         self.observe(sample, live=True)
         return sample
 

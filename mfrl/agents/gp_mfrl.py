@@ -9,10 +9,12 @@ date and the policy replanned, warm-started. At each goal the values are compare
 the previous goal in the same rung; in the top rung a change of at most ``converge`` (relative to
 the largest value) ends learning, at a goal reached in an episode that began at the start.
 
-Where the mean model's value of the current state is no better than ``step / (1 - gamma)``, that
-of wandering for ever without reaching the goal, the agent acts on ``r + explore * sigma(s, a)``:
-one wrong, confident sample (a noisy rung's blocked move into the goal, say) would otherwise
-leave the greedy policy looping for ever, since nothing in Algorithm 3 sends it back there.
+With ``explore > 0`` (off by default, as in the thesis): where the mean model's value of the
+current state is no better than ``step / (1 - gamma)``, that of wandering for ever without
+reaching the goal, the agent takes its next ``history`` actions on ``r + explore * sigma(s, a)``
+(the samples' ``info["exploring"]``). One wrong, confident sample (a noisy rung's blocked move
+into the goal, say) can otherwise leave the greedy policy looping for ever, since nothing in
+Algorithm 3 sends it back there.
 
 Options beyond the thesis (``[agent]``, docs/config.md): ``model = "per-rung"`` keeps one GP per
 rung and plans each state-action of rung ``i`` with the highest rung whose variance there is
@@ -78,6 +80,7 @@ class GPMFRL(Agent):
             ]
         self.plans: list[Plan | None] = [None] * len(ladder)
         self.explore_plans: list[Plan | None] = [None] * len(ladder)
+        self.exploring_left = 0  # actions still to take on the exploring plan
         self.exploring_steps = 0
         self.epoch = 0
         self.history: deque[float] = deque(maxlen=cfg.agent.history)
@@ -146,17 +149,19 @@ class GPMFRL(Agent):
         return bool(self.plan(d).V[cell] <= never + a.vi_tol / (1.0 - a.gamma))
 
     def act(self, d: int, position: np.ndarray) -> int:
-        """The greedy action of rung ``d``; the exploring plan's where the goal is out of reach."""
-        explore = self.cfg.agent.explore
-        if explore <= 0 or not self.out_of_reach(d, position):
+        """The greedy action of rung ``d``; for ``history`` actions from where the goal was out
+        of reach, the exploring plan's (the sample's ``info["exploring"]`` counts them down)."""
+        a = self.cfg.agent
+        if self.exploring_left == 0 and a.explore > 0 and self.out_of_reach(d, position):
+            self.exploring_left = a.history
+        if self.exploring_left == 0:
             return self.greedy(d, position)
+        self.plan(d)
         if self.explore_plans[d] is None:
             self.explore_plans[d] = value_iteration(
-                self._tabular(d, optimism=self.cfg.agent.optimism + explore),
-                self.cfg.agent.gamma,
-                self.cfg.agent.vi_tol,
+                self._tabular(d, optimism=a.optimism + a.explore), a.gamma, a.vi_tol
             )
-        self.exploring_steps += 1
+        self.note["exploring"] = self.exploring_left
         cell = self.ladder[d].grid.cells_of(position)[0]
         return int(self.explore_plans[d].policy[cell])  # type: ignore[union-attr]
 
@@ -205,6 +210,8 @@ class GPMFRL(Agent):
         self.epoch = 0
         self.history.clear()
         self.plans[self.d] = None  # stale: the model learned elsewhere since
+        self.exploring_left = 0  # a new rung: its own plan decides
+        self.note.pop("exploring", None)
 
     def learn(self, s: Sample, *, live: bool) -> None:
         """Steps 13-19: add the sample to the GP; every n_U samples, update and replan."""
@@ -215,6 +222,9 @@ class GPMFRL(Agent):
             self.models[self.d].add(s.state, s.action, s.next_state, rung.dt, self.speeds[self.d])
         self.epoch += 1
         self.history.append(s.variance)
+        left = int(s.info.get("exploring", 0))
+        self.exploring_left = max(0, left - 1)
+        self.exploring_steps += left > 0
         if not live:
             self.plans[self.d] = None  # replanned lazily once the replay is over
         elif self.epoch % self.cfg.agent.update_every == 0:

@@ -285,11 +285,20 @@ class MavlinkRung(Rung):
             )
         if ap.name == "ArduPilot":
             client.set_mode("guided")
+        offset = 0.0 if ap.name == "ArduPilot" else home_amsl(client)
+        for attempt in (1, 2):
             client.arm()
-            client.takeoff(self.altitude)
-        else:
-            client.arm()
-            client.takeoff(self.altitude, home_amsl(client))
+            try:
+                client.takeoff(self.altitude, offset)
+                break
+            except CommandRefusedError:
+                # A slow link can let the autopilot's disarm-on-the-ground delay (ArduPilot
+                # DISARM_DELAY, PX4 COM_DISARM_PRFLT) pass between arming and the take-off: arm
+                # again, once (the user consented to arming), and retry.
+                disarmed = client.wait(lambda: not client.armed, 2.0, vehicle_time=True)
+                if attempt == 2 or not disarmed:
+                    raise
+                log.warning("%s disarmed before the take-off arrived: arming again", client.peer)
         self._wait_altitude(client)
         self._start_guided(client)
 

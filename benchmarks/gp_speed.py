@@ -63,9 +63,7 @@ def samples(n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
 
 def bench_ours(X, y, Q, n: int, repeats: int):
     """Median times (s) of add+sync, add, sync; once-off fit and cache build (s); posterior."""
-    gp = ExactGP(
-        RBF(LENGTH_SCALES, SIGNAL_VAR), noise_var=NOISE_VAR, optimize=False, refit="never"
-    )
+    gp = ExactGP(RBF(LENGTH_SCALES, SIGNAL_VAR), noise_var=NOISE_VAR, optimize=False, refit="never")
     t0 = time.perf_counter()
     gp.fit(X[:n], y[:n])
     t1 = time.perf_counter()

@@ -79,4 +79,3 @@ def value_iteration(
     Q = expected_r + (gP @ V).reshape(S, A)
     Q[~live] = 0.0
     return Plan(V=V, Q=Q, policy=Q.argmax(axis=1), sweeps=sweeps, residual=residual)
-

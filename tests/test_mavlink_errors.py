@@ -88,6 +88,44 @@ def test_an_unanswered_command_times_out_with_a_clear_error():
         peer.join()
 
 
+def _takeoff_peer(port: int, stop: threading.Event, climbs: bool) -> None:
+    """A vehicle whose acknowledgement of the first take-off is lost: it refuses the repeat
+    (as ArduPilot refuses a second take-off) and then, if ``climbs``, reports climbing."""
+    conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=1)
+    climbing = False
+    while not stop.is_set():
+        conn.mav.heartbeat_send(mavlink.MAV_TYPE_QUADROTOR, 3, 0, 4, 3)
+        m = conn.recv_match(type="COMMAND_LONG", blocking=True, timeout=0.05)
+        if m is not None and m.command == mavlink.MAV_CMD_NAV_TAKEOFF and m.confirmation > 0:
+            conn.mav.command_ack_send(m.command, mavlink.MAV_RESULT_FAILED)
+            time.sleep(0.1)  # the state report comes after the refusal
+            climbing = climbs
+        if climbing:
+            conn.mav.extended_sys_state_send(0, mavlink.MAV_LANDED_STATE_TAKEOFF)
+    conn.close()
+
+
+@pytest.mark.parametrize("climbs", [True, False])
+def test_a_refused_repeat_of_a_command_that_took_effect_is_success(climbs):
+    port = free_port(socket.SOCK_DGRAM)
+    stop = threading.Event()
+    peer = threading.Thread(target=_takeoff_peer, args=(port, stop, climbs), daemon=True)
+    peer.start()
+    opts = ClientOptions(allow_arming=True, command_timeout=0.4, command_retries=3)
+    client = VehicleClient(f"udpin:127.0.0.1:{port}", opts)
+    try:
+        client.wait_heartbeat(5)
+        if climbs:
+            client.takeoff(1.0)  # the first copy took effect: no error
+        else:
+            with pytest.raises(CommandRefusedError, match="refused the take-off"):
+                client.takeoff(1.0)
+    finally:
+        stop.set()
+        client.close()
+        peer.join()
+
+
 def test_no_peer_gives_a_clear_error_naming_it():
     port = free_port(socket.SOCK_DGRAM)
     where = f"udpin:127.0.0.1:{port}"

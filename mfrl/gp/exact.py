@@ -291,8 +291,13 @@ class ExactGP:
         for t0 in starts:
             try:
                 res = minimize(
-                    self._neg_lml, t0, args=(X, Y), jac=True, method="L-BFGS-B",
-                    bounds=bounds, options={"maxiter": self.maxiter},
+                    self._neg_lml,
+                    t0,
+                    args=(X, Y),
+                    jac=True,
+                    method="L-BFGS-B",
+                    bounds=bounds,
+                    options={"maxiter": self.maxiter},
                 )
             except (LinAlgError, ValueError):
                 continue
@@ -303,8 +308,11 @@ class ExactGP:
         self.kernel_ = self.kernel_.with_theta(best.x[:-1])
         self.noise_var_ = float(np.exp(best.x[-1]))
         self.fit_info_ = {
-            "lml": -float(best.fun), "n_fit": len(X), "starts": len(starts),
-            "nit": int(best.nit), "success": bool(best.success),
+            "lml": -float(best.fun),
+            "n_fit": len(X),
+            "starts": len(starts),
+            "nit": int(best.nit),
+            "success": bool(best.success),
         }
 
     def _neg_lml(self, theta: np.ndarray, X: np.ndarray, Y: np.ndarray):

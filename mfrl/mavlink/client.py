@@ -18,8 +18,9 @@ seconds per attempt, ``command_retries`` attempts; ``IN_PROGRESS`` extends the w
 raises :class:`~mfrl.mavlink.errors.CommandRefusedError` quoting the vehicle's latest STATUSTEXT, no
 answer :class:`~mfrl.mavlink.errors.CommandTimeoutError`. A command may come with a ``done`` test
 (armed, in the mode, climbing) that also counts as success, so a lost acknowledgement of a
-command that took effect is not an error. In a dry run, arming and motion commands and the
-setpoint stream are not sent but described through ``echo``.
+command that took effect is not an error, nor is the refusal of its repeat (a second take-off)
+if the test passes within one more ``command_timeout``. In a dry run, arming and motion commands
+and the setpoint stream are not sent but described through ``echo``.
 
 Clients are shared by connection string (:func:`shared_client`), so the learning rung and the
 evaluation rung of one run fly the same vehicle over one link. When the process exits with
@@ -570,6 +571,10 @@ class VehicleClient:
             if ack.result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED:
                 time.sleep(min(0.2, timeout))
                 continue
+            if attempt > 0 and done is not None and self.wait(done, timeout):
+                # the refusal of a repeat whose first copy took effect, its ACCEPTED lost
+                # (ArduPilot refuses a second take-off once climbing)
+                return True
             texts = self.recent_statustext(sent_at - 0.5)
             said = f'; it said: "{texts[-1]}"' if texts else ""
             raise CommandRefusedError(

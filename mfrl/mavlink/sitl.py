@@ -34,7 +34,8 @@ Time is simulated: ``speedup`` simulated seconds pass per wall second, and every
 rates, timeouts, the latency) is in simulated time. ``loss`` and ``latency`` degrade the link
 both ways (:mod:`mfrl.mavlink.lossy`); :meth:`SitlVehicle.toggle_cut` (``SIGUSR1`` for
 ``mfrl sitl``) cuts it or restores it. An event log (JSON lines: wall time, simulated time,
-what happened) records what the vehicle received and did.
+what happened) records what the vehicle received and did, and at the end the link's packet
+counts (``link``: sent, dropped out, received, dropped in).
 """
 
 from __future__ import annotations
@@ -257,6 +258,14 @@ class SitlVehicle:
             self._thread.join(timeout=5.0)
 
     def close(self) -> None:
+        k = self.link
+        self.event(
+            "link",
+            sent=k.sent,
+            dropped_out=k.dropped_out,
+            received=k.received,
+            dropped_in=k.dropped_in,
+        )
         with contextlib.suppress(OSError):
             self.conn.close()
         if self._log is not None and not self._log.closed:

@@ -16,30 +16,16 @@ from mfrl.ladder import Ladder, make_rung, resolve_rungs
 from mfrl.run import execute, prepare
 from mfrl.runlog import Sample
 from mfrl.scene import load_scene
+from scenes import scene_xml
 
 # 7 x 7 cells; the level-0 wall leaves a gap at x = 2, 3 in row y = 0; level 1 closes x = 2.
-TINY = """<mujoco model="tiny">
-  <custom>
-    <numeric name="mfrl:arena" data="-3.5 -3.5 3.5 3.5"/>
-    <numeric name="mfrl:cell_size" data="1"/>
-    <numeric name="mfrl:rewards" data="50 -1 -20"/>
-  </custom>
-  <default>
-    <default class="obstacle">
-      <geom type="box" size="0.5 0.5 1"/>
-      <default class="level0"/>
-      <default class="level1"/>
-    </default>
-  </default>
-  <worldbody>
-    <geom name="floor" type="plane" size="3.5 3.5 0.05"/>
-    <site name="start" pos="-3 -3 0"/>
-    <site name="goal" pos="3 3 0"/>
-    <geom name="wall_a" class="level0" pos="-1 0 1" size="2.5 0.5 1"/>
-    <geom name="wall_b" class="level1" pos="2 0 1" size="0.5 0.5 1"/>
-  </worldbody>
-</mujoco>
-"""
+TINY = scene_xml(
+    '\n    <geom name="wall_a" class="level0" pos="-1 0 1" size="2.5 0.5 1"/>'
+    '\n    <geom name="wall_b" class="level1" pos="2 0 1" size="0.5 0.5 1"/>',
+    custom='\n    <numeric name="mfrl:rewards" data="50 -1 -20"/>',
+    levels=("level0", "level1"),
+    model="tiny",
+)
 
 
 @pytest.fixture(scope="module")

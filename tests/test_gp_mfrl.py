@@ -126,7 +126,7 @@ def test_explores_when_a_wrong_confident_model_puts_the_goal_out_of_reach(explor
 
 
 def test_converges_only_at_a_goal_reached_from_the_start():
-    agent = build(ladder="grid,grid", seed=0)
+    agent = build(ladder="grid,grid", seed=0, agent={"verified_path": False})
     while agent.d != agent.top:
         agent.step()
     agent.V0 = (agent.top, agent.plan(agent.top, fresh=True).V.copy())  # values have settled
@@ -136,3 +136,33 @@ def test_converges_only_at_a_goal_reached_from_the_start():
     agent.from_start = True
     agent.on_goal()
     assert agent.converged
+
+
+def test_converges_only_when_the_greedy_path_was_sampled_in_the_top_rung():
+    agent = build(ladder="grid,grid", seed=0)
+    while agent.d != agent.top:
+        agent.step()
+    agent.V0 = (agent.top, agent.plan(agent.top, fresh=True).V.copy())  # values have settled
+    agent.top_sampled[:] = False  # the greedy path is all untried in the top rung
+    agent.from_start = True
+    agent.on_goal()
+    assert not agent.converged and not agent.path_is_verified()
+    rung, policy = agent.ladder.top, agent.plan(agent.top).policy
+    tab = agent.views[agent.top].tabular(rung.scene.rewards, rung.goal_cell)
+    cell, path = rung.start_cell, []
+    while cell != rung.goal_cell:  # the plan's most likely path
+        a = int(policy[cell])
+        path.append((cell, a))
+        cell = int(tab.succ[cell, a, tab.prob[cell, a].argmax()])
+    for c, a in path[:-1]:
+        agent.top_sampled[c, a] = True
+    assert not agent.path_is_verified()  # one untried state-action is enough to keep learning
+    agent.top_sampled[path[-1]] = True
+    agent.on_goal()
+    assert agent.converged
+
+
+def test_a_top_rung_run_converges_on_a_policy_that_reaches_the_goal(tmp_path):
+    cfg, run_dir = prepare(load_config(ladder="grid,grid", agent={"name": "gp-single"}), tmp_path)
+    s = execute(cfg, run_dir, plots=False)
+    assert s["converged"] and s["eval"]["success_rate"] >= 0.95 and s["verified_path"]

@@ -11,32 +11,15 @@ import pytest
 from mfrl.errors import SceneError
 from mfrl.rungs.compose import compose
 from mfrl.scene import load_scene
+from scenes import write_scene
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def write(tmp_path: Path, world: str, custom: str = "") -> Path:
     """A 7 x 7 m scene (cells of 1 m) with ``world`` added to its worldbody."""
-    text = f"""<mujoco model="test">
-  <custom>
-    <numeric name="mfrl:arena" data="-3.5 -3.5 3.5 3.5"/>{custom}
-  </custom>
-  <default>
-    <default class="obstacle">
-      <geom type="cylinder" size="0.5 1"/>
-      <default class="level1"/>
-    </default>
-  </default>
-  <worldbody>
-    <geom name="floor" type="plane" size="4 4 0.1"/>
-    <site name="start" pos="-3 -3 0"/>
-    <site name="goal" pos="3 3 0"/>{world}
-  </worldbody>
-</mujoco>
-"""
-    path = tmp_path / "scene.xml"
-    path.write_text(text)
-    return path
+    obstacle = '<geom type="cylinder" size="0.5 1"/>'
+    return write_scene(tmp_path / "scene.xml", world, custom=custom, obstacle=obstacle)
 
 
 MOVER = (

@@ -19,33 +19,20 @@ from mfrl.config import Config, EvalConfig, RungConfig
 from mfrl.mavlink.protocol import mavlink
 from mfrl.mavlink.sitl import SitlOptions, SitlVehicle
 from mfrl.scene import Scene, load_scene
+from scenes import scene_xml
 
 REPO = Path(__file__).resolve().parents[1]
 
 #: 5 x 5 cells of 1 m; start (-2, -2), goal (2, 2); a level-0 wall over cells (-1, 0), (0, 0)
 #: and a level-1 post in cell (1, 1) (docs/scenes.md).
-SMALL_SCENE = """<mujoco model="small">
-  <custom>
-    <numeric name="mfrl:arena" data="-2.5 -2.5 2.5 2.5"/>
-    <numeric name="mfrl:cell_size" data="1"/>
-    <numeric name="mfrl:altitude" data="1.0"/>
-    <numeric name="mfrl:rewards" data="50 -1 -20"/>
-  </custom>
-  <default>
-    <default class="obstacle">
-      <geom type="box" size="0.5 0.5 1"/>
-      <default class="level1"/>
-    </default>
-  </default>
-  <worldbody>
-    <geom name="floor" type="plane" size="3 3 0.1"/>
-    <site name="start" pos="-2 -2 0"/>
-    <site name="goal" pos="2 2 0"/>
-    <geom name="wall" class="obstacle" pos="-0.5 0 1" size="1.0 0.5 1"/>
-    <geom name="post" class="level1" pos="1 1 1"/>
-  </worldbody>
-</mujoco>
-"""
+SMALL_SCENE = scene_xml(
+    '\n    <geom name="wall" class="obstacle" pos="-0.5 0 1" size="1.0 0.5 1"/>'
+    '\n    <geom name="post" class="level1" pos="1 1 1"/>',
+    half=2.5,
+    custom='\n    <numeric name="mfrl:altitude" data="1.0"/>'
+    '\n    <numeric name="mfrl:rewards" data="50 -1 -20"/>',
+    model="small",
+)
 
 
 def small_scene(tmp_path: Path) -> Path:

@@ -9,26 +9,11 @@ from click.testing import CliRunner
 
 from mfrl.cli import main
 from mfrl.sweep import SweepError, load_sweep, run_sweep
+from scenes import scene_xml
 
-TINY = """<mujoco model="tiny">
-  <custom>
-    <numeric name="mfrl:arena" data="-2.5 -2.5 2.5 2.5"/>
-    <numeric name="mfrl:cell_size" data="1"/>
-  </custom>
-  <default>
-    <default class="obstacle">
-      <geom type="box" size="0.5 0.5 1"/>
-      <default class="level1"/>
-    </default>
-  </default>
-  <worldbody>
-    <geom name="floor" type="plane" size="2.5 2.5 0.05"/>
-    <site name="start" pos="-2 -2 0"/>
-    <site name="goal" pos="2 2 0"/>
-    <geom name="wall" class="level1" pos="0 0 1" size="1.5 0.5 1"/>
-  </worldbody>
-</mujoco>
-"""
+TINY = scene_xml(
+    '\n    <geom name="wall" class="level1" pos="0 0 1" size="1.5 0.5 1"/>', half=2.5, model="tiny"
+)
 
 SWEEP = """
 seeds = 2

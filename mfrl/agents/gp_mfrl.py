@@ -7,7 +7,11 @@ in an epoch it moves up when the variances of the last ``L`` state-actions sum t
 The GP takes every sample; every ``n_U`` samples the current rung's posterior is brought up to
 date and the policy replanned, warm-started. At each goal the values are compared with those at
 the previous goal in the same rung; in the top rung a change of at most ``converge`` (relative to
-the largest value) ends learning, at a goal reached in an episode that began at the start.
+the largest value) ends learning, at a goal reached in an episode that began at the start and,
+with ``verified_path`` (the default; not in the thesis), when the new plan's most likely path
+from the start reaches the goal on state-actions all sampled in the top rung: a GP that
+generalises "up works" across a wall it never touched can otherwise stop on a shortcut it has
+not tried, and whose greedy policy then flies into the wall for ever.
 
 With ``explore > 0`` (off by default, as in the thesis): where the mean model's value of the
 current state is no better than ``step / (1 - gamma)``, that of wandering for ever without
@@ -87,6 +91,7 @@ class GPMFRL(Agent):
         self.V0: tuple[int, np.ndarray] | None = None
         self.value_change: float | None = None
         self.initial_variance = self.views[-1].variance().copy()
+        self.top_sampled = np.zeros_like(self.initial_variance, dtype=bool)  # (cell, action)
 
     def _new_model(self, seed: int) -> VelocityModel:
         g = self.cfg.gp
@@ -220,6 +225,8 @@ class GPMFRL(Agent):
             self.mf.add(self.d, s.state, s.action, s.next_state, rung.dt, self.speeds[self.d])
         else:
             self.models[self.d].add(s.state, s.action, s.next_state, rung.dt, self.speeds[self.d])
+        if self.d == self.top:
+            self.top_sampled[rung.grid.cells_of(np.asarray(s.state))[0], s.action] = True
         self.epoch += 1
         self.history.append(s.variance)
         left = int(s.info.get("exploring", 0))
@@ -239,8 +246,23 @@ class GPMFRL(Agent):
             self.value_change = change / scale
             settled = change <= self.cfg.agent.converge * scale
             if self.d == self.top and self.from_start and settled:
-                self.converged = True
+                self.converged = not self.cfg.agent.verified_path or self.path_is_verified()
         self.V0 = (self.d, V_f.copy())
+
+    def path_is_verified(self) -> bool:
+        """The top rung's greedy plan, followed from the start along each action's most likely
+        successor, reaches the goal using only state-actions sampled in the top rung."""
+        rung, view = self.ladder.top, self.views[self.top]
+        policy = self.plan(self.top).policy
+        tab = view.tabular(rung.scene.rewards, rung.goal_cell)
+        cell, seen = rung.start_cell, set()
+        while cell != rung.goal_cell and not tab.terminal[cell]:
+            a = int(policy[cell])
+            if cell in seen or not self.top_sampled[cell, a]:
+                return False
+            seen.add(cell)
+            cell = int(tab.succ[cell, a, int(np.argmax(tab.prob[cell, a]))])
+        return cell == rung.goal_cell
 
     # --- reporting ---------------------------------------------------------------------------
     def variance_maps(self) -> tuple[np.ndarray, np.ndarray]:
@@ -256,6 +278,7 @@ class GPMFRL(Agent):
             "gp_points_per_rung": [m.n for m in dict.fromkeys(self.models)],
             "value_change": self.value_change,
             "exploring_steps": self.exploring_steps,
+            "verified_path": self.cfg.agent.verified_path,
             "start_value": float(top.V[self.ladder.top.start_cell]),
             "gp": {
                 "n": gp.n_,

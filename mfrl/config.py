@@ -80,9 +80,9 @@ class AgentConfig:
     gamma: float = 0.99
     vi_tol: float = 1e-3
     converge: float = 0.1  # converged when max |V_f - V_0| <= converge * max |V_0| in the top rung
-    # ... and the greedy plan's most likely path from the start reaches the goal on state-actions
-    # sampled in the top rung (false: the thesis, which can stop on an untried shortcut).
-    verified_path: bool = True
+    # Top rung: prefer flown state-actions among near-equal ones, and converge only when the
+    # greedy route from the start has been flown there (false: the thesis; docs/config.md).
+    verified_path: bool = False
     prior_mean: Literal["commanded", "zero"] = "commanded"
     # GP-MFRL variants (docs/config.md): the thesis's one pooled GP, one GP per rung with the
     # GP-VI-MFRL model choice by psi, or an autoregressive multi-fidelity GP.

@@ -139,7 +139,7 @@ def test_converges_only_at_a_goal_reached_from_the_start():
 
 
 def test_converges_only_when_the_greedy_path_was_sampled_in_the_top_rung():
-    agent = build(ladder="grid,grid", seed=0)
+    agent = build(ladder="grid,grid", seed=0, agent={"verified_path": True})
     while agent.d != agent.top:
         agent.step()
     agent.V0 = (agent.top, agent.plan(agent.top, fresh=True).V.copy())  # values have settled
@@ -147,7 +147,7 @@ def test_converges_only_when_the_greedy_path_was_sampled_in_the_top_rung():
     agent.from_start = True
     agent.on_goal()
     assert not agent.converged and not agent.path_is_verified()
-    rung, policy = agent.ladder.top, agent.plan(agent.top).policy
+    rung, policy = agent.ladder.top, agent.policy()
     tab = agent.views[agent.top].tabular(rung.scene.rewards, rung.goal_cell)
     cell, path = rung.start_cell, []
     while cell != rung.goal_cell:  # the plan's most likely path
@@ -163,6 +163,27 @@ def test_converges_only_when_the_greedy_path_was_sampled_in_the_top_rung():
 
 
 def test_a_top_rung_run_converges_on_a_policy_that_reaches_the_goal(tmp_path):
-    cfg, run_dir = prepare(load_config(ladder="grid,grid", agent={"name": "gp-single"}), tmp_path)
+    agent = {"name": "gp-single", "verified_path": True}
+    cfg, run_dir = prepare(load_config(ladder="grid,grid", agent=agent), tmp_path)
     s = execute(cfg, run_dir, plots=False)
     assert s["converged"] and s["eval"]["success_rate"] >= 0.95 and s["verified_path"]
+
+
+def test_verified_path_prefers_a_flown_action_among_near_equal_ones():
+    agent = build(ladder="grid,grid", seed=0, agent={"verified_path": True})
+    while agent.d != agent.top:
+        agent.step()
+    plan = agent.plan(agent.top, fresh=True)
+    agent.top_sampled[:] = False
+    assert np.array_equal(agent.policy(), plan.policy)  # nothing flown: the plan's own choice
+    q = plan.Q
+    near = (q >= plan.V[:, None] - 0.5) & (q < plan.V[:, None])  # near-equal, not the best
+    cell = int(np.flatnonzero(near.any(axis=1))[0])
+    a = int(np.flatnonzero(near[cell])[0])
+    agent.top_sampled[cell, a] = True
+    assert agent.policy()[cell] == a  # flown and within half a step of the best
+    far = np.flatnonzero(q[cell] < plan.V[cell] - 0.5)
+    if far.size:
+        agent.top_sampled[cell] = False
+        agent.top_sampled[cell, far[0]] = True
+        assert agent.policy()[cell] == plan.policy[cell]  # too much worse: not preferred

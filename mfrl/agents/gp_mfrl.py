@@ -7,11 +7,14 @@ in an epoch it moves up when the variances of the last ``L`` state-actions sum t
 The GP takes every sample; every ``n_U`` samples the current rung's posterior is brought up to
 date and the policy replanned, warm-started. At each goal the values are compared with those at
 the previous goal in the same rung; in the top rung a change of at most ``converge`` (relative to
-the largest value) ends learning, at a goal reached in an episode that began at the start and,
-with ``verified_path`` (the default; not in the thesis), when the new plan's most likely path
-from the start reaches the goal on state-actions all sampled in the top rung: a GP that
-generalises "up works" across a wall it never touched can otherwise stop on a shortcut it has
-not tried, and whose greedy policy then flies into the wall for ever.
+the largest value) ends learning, at a goal reached in an episode that began at the start.
+
+With ``verified_path`` (off by default, as in the thesis) the top rung's greedy policy prefers,
+among actions whose values are within half a step's cost of the best (equally short routes), one
+already flown there; and learning ends only when that policy's route from the start, along each
+action's most likely successor, has been flown state-action by state-action. Without it, a GP
+that generalises "north works" across a wall it never touched can replan at the last goal onto a
+shortcut it has never flown, stop, and return a policy that flies into the wall for ever.
 
 With ``explore > 0`` (off by default, as in the thesis): where the mean model's value of the
 current state is no better than ``step / (1 - gamma)``, that of wandering for ever without
@@ -91,7 +94,8 @@ class GPMFRL(Agent):
         self.V0: tuple[int, np.ndarray] | None = None
         self.value_change: float | None = None
         self.initial_variance = self.views[-1].variance().copy()
-        self.top_sampled = np.zeros_like(self.initial_variance, dtype=bool)  # (cell, action)
+        #: (cell, action) pairs sampled in the top rung
+        self.top_sampled = np.zeros_like(self.initial_variance, dtype=bool)
 
     def _new_model(self, seed: int) -> VelocityModel:
         g = self.cfg.gp
@@ -143,7 +147,18 @@ class GPMFRL(Agent):
 
     def greedy(self, d: int, position: np.ndarray) -> int:
         cell = self.ladder[d].grid.cells_of(position)[0]
-        return int(self.plan(d).policy[cell])
+        return int(self._greedy_policy(d)[cell])
+
+    def _greedy_policy(self, d: int) -> np.ndarray:
+        """Rung ``d``'s plan's policy; in the top rung with ``verified_path``, among actions within
+        half a step's cost of the best, the best one already sampled there."""
+        plan = self.plan(d)
+        if d != self.top or not self.cfg.agent.verified_path:
+            return plan.policy
+        tol = 0.5 * abs(self.ladder[d].scene.rewards.step)
+        flown = self.top_sampled & (plan.V[:, None] - plan.Q <= tol)
+        preferred = np.where(flown, plan.Q, -np.inf).argmax(axis=1)
+        return np.where(flown.any(axis=1), preferred, plan.policy)
 
     def out_of_reach(self, d: int, position: np.ndarray) -> bool:
         """The mean model's value at ``position`` is no better than wandering for ever without
@@ -171,7 +186,8 @@ class GPMFRL(Agent):
         return int(self.explore_plans[d].policy[cell])  # type: ignore[union-attr]
 
     def policy(self) -> np.ndarray:
-        return self.plan(self.top, fresh=True).policy
+        self.plan(self.top, fresh=True)
+        return self._greedy_policy(self.top)
 
     # --- Algorithm 3 -------------------------------------------------------------------------
     def choose(self) -> tuple[int, float]:
@@ -250,10 +266,10 @@ class GPMFRL(Agent):
         self.V0 = (self.d, V_f.copy())
 
     def path_is_verified(self) -> bool:
-        """The top rung's greedy plan, followed from the start along each action's most likely
+        """The top rung's greedy policy, followed from the start along each action's most likely
         successor, reaches the goal using only state-actions sampled in the top rung."""
         rung, view = self.ladder.top, self.views[self.top]
-        policy = self.plan(self.top).policy
+        policy = self._greedy_policy(self.top)
         tab = view.tabular(rung.scene.rewards, rung.goal_cell)
         cell, seen = rung.start_cell, set()
         while cell != rung.goal_cell and not tab.terminal[cell]:

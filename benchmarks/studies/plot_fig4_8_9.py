@@ -3,6 +3,7 @@ the top rung's share against the grid rung's noise (median and IQR over seeds); 
 rung only) is the reference line, from this sweep or from ``--reference``.
 
     python benchmarks/studies/plot_fig4_8_9.py SWEEP_DIR [--tag grid] [--reference SWEEP_DIR]
+        [--label gp-mfrl] [--reference-label gp-single]
 """
 
 from __future__ import annotations
@@ -27,13 +28,17 @@ def main() -> None:
     ap.add_argument(
         "--reference", type=Path, help="another sweep whose gp-single runs give the reference"
     )
+    ap.add_argument("--label", default="gp-mfrl", help="the sweep's label to plot")
+    ap.add_argument("--reference-label", default="gp-single")
     args = ap.parse_args()
     rows, _ = load(args.sweep_dir)
     args.out.mkdir(parents=True, exist_ok=True)
     noises = sorted({r[KEY] for r in rows})
-    mf = [r for r in rows if r["label"] == "gp-mfrl"]
+    mf = [r for r in rows if r["label"] == args.label]
+    if not mf:
+        raise SystemExit(f"{args.sweep_dir}: no runs labelled {args.label!r}")
     ref_rows = load(args.reference)[0] if args.reference else rows
-    ref = [r for r in ref_rows if r["label"] == "gp-single"]
+    ref = [r for r in ref_rows if r["label"] == args.reference_label]
     fig, axes = plt.subplots(1, 3, figsize=(15, 4))
     cols = [
         ("total_samples", "total samples (Fig. 4.8)"),
@@ -43,11 +48,12 @@ def main() -> None:
     for ax, (col, title) in zip(axes, cols, strict=True):
         q = [quartiles(r[col] for r in mf if r[KEY] == x) for x in noises]
         med, lo, hi = (np.array([t[i] for t in q]) for i in range(3))
-        ax.plot(noises, med, marker="o", label="gp-mfrl")
+        ax.plot(noises, med, marker="o", label=args.label)
         ax.fill_between(noises, lo, hi, alpha=0.2)
         if ref and col != "top_share":
             m = quartiles(r[col] for r in ref)[0]
-            ax.axhline(m, color="k", ls="--", lw=1, label=f"gp-single (top rung only): {m:.0f}")
+            name = f"{args.reference_label} (top rung only): {m:.0f}"
+            ax.axhline(m, color="k", ls="--", lw=1, label=name)
         ax.set_xlabel("noise of the grid rung (sigma, m)")
         ax.set_title(title)
         ax.grid(alpha=0.3)
@@ -72,7 +78,7 @@ def main() -> None:
     if ref:
         table.append(
             [
-                "gp-single (no lower rung)",
+                f"{args.reference_label} (no lower rung)",
                 len(ref),
                 fmt_q(r["total_samples"] for r in ref),
                 fmt_q(r["top_rung_samples"] for r in ref),

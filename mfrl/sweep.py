@@ -116,14 +116,13 @@ def load_sweep(path: str | Path) -> Sweep:
     for k, v in flatten(config).items():
         set_dotted(base, k, v)
     _check(base, "config", src)
-    # A relative scene path in the base config is relative to the sweep file.
-    scene = base.get("scene")
-    if isinstance(scene, str) and ("/" in scene or scene.endswith(".xml")):
-        p = Path(scene)
-        if not p.is_absolute():
-            base["scene"] = str((path.parent / p).resolve())
+    # A relative scene path, in the base config or varied, is relative to the sweep file.
+    if "scene" in base:
+        base["scene"] = _scene_path(base["scene"], path)
     agents = _agents(raw.get("agents", ["gp-mfrl"]), base, src)
     vary = _vary(raw.get("vary", {}), base, src)
+    if "scene" in vary:
+        vary["scene"] = [_scene_path(v, path) for v in vary["scene"]]
     seeds = _seeds(raw.get("seeds", 1), src)
     name = raw.get("name", path.stem)
     if not isinstance(name, str):
@@ -132,6 +131,15 @@ def load_sweep(path: str | Path) -> Sweep:
     for spec in sweep.runs():  # cross-field checks (e.g. rungs beyond the ladder)
         _check(spec.config, f"run {spec.id}", src)
     return sweep
+
+
+def _scene_path(scene: Any, sweep_file: Path) -> Any:
+    """A scene file's path relative to the sweep file made absolute (scene names stay)."""
+    if isinstance(scene, str) and ("/" in scene or scene.endswith(".xml")):
+        p = Path(scene)
+        if not p.is_absolute():
+            return str((sweep_file.parent / p).resolve())
+    return scene
 
 
 def _check(data: dict[str, Any], where: str, src: str) -> Config:
@@ -460,12 +468,29 @@ def _run_pool(payload: list[dict[str, Any]], workers: int, finished: Finished) -
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
-        futures = {pool.submit(run_one, p): p["id"] for p in payload}
+        futures = {pool.submit(_run_one_portably, p): p["id"] for p in payload}
         for fut in as_completed(futures):
             try:
                 finished(futures[fut], fut.result(), None)
             except Exception as e:
-                finished(futures[fut], None, f"{type(e).__name__}: {e}")
+                finished(futures[fut], None, _describe(e))
+
+
+class RunFailedError(Exception):
+    """A run's error as one message: it crosses process boundaries where the original may not
+    (an exception whose ``__init__`` takes other arguments than its message cannot be unpickled,
+    and a pool that cannot unpickle a result breaks for every run still in it)."""
+
+
+def _run_one_portably(spec: dict[str, Any]) -> dict[str, Any]:
+    try:
+        return run_one(spec)
+    except Exception as e:
+        raise RunFailedError(_describe(e)) from None
+
+
+def _describe(e: BaseException) -> str:
+    return str(e) if isinstance(e, RunFailedError) else f"{type(e).__name__}: {e}"
 
 
 def _run_ray(payload: list[dict[str, Any]], address: str, workers: int, finished: Finished) -> None:
@@ -485,7 +510,7 @@ def _run_ray(payload: list[dict[str, Any]], address: str, workers: int, finished
     else:
         ray.init(address=address, log_to_driver=False, configure_logging=False)
     try:
-        task = ray.remote(num_cpus=1, max_retries=0)(run_one)
+        task = ray.remote(num_cpus=1, max_retries=0)(_run_one_portably)
         pending = {task.remote(p): p["id"] for p in payload}
         while pending:
             ready, _ = ray.wait(list(pending), num_returns=1)
@@ -493,8 +518,9 @@ def _run_ray(payload: list[dict[str, Any]], address: str, workers: int, finished
                 run = pending.pop(ref)
                 try:
                     finished(run, ray.get(ref), None)
-                except Exception as e:
-                    finished(run, None, f"{type(e).__name__}: {e}")
+                except Exception as e:  # Ray wraps the task's error
+                    cause = getattr(e, "cause", None)
+                    finished(run, None, _describe(cause if cause is not None else e))
     finally:
         ray.shutdown()
 

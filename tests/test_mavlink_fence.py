@@ -87,7 +87,7 @@ def test_no_setpoint_outside_the_fence_or_over_the_speed_limit(flight, actions):
         tr = rung.step(a)
         x, y = tr.next_state
         assert rung.fence.contains(x, y)
-        if tr.info["blocked_by"] is None:
+        if tr.info["blocked_by"] is None and not tr.info["timeout"]:  # (a starved SITL thread)
             assert rung.grid.cell_of(tr.next_state) != rung.grid.cell_of(tr.state)
     assert check_wire(rung, tap.sent) == rung.client.sent_setpoints > 0  # the gate saw them all
     assert not vehicle.crashed

@@ -157,3 +157,23 @@ def test_sweep_on_a_local_ray_instance(sweep_file, tmp_path):
     rows = pq.read_table(out / "results.parquet").to_pylist()
     assert sorted(r["run"] for r in rows) == ["gp__s0", "gp__s1", "rmax__s0", "rmax__s1"]
     assert all(r["total_samples"] > 0 for r in rows)
+
+
+def test_a_varied_scene_is_relative_to_the_sweep_file_and_a_bad_one_fails_alone(tmp_path):
+    (tmp_path / "tiny.xml").write_text(TINY)
+    (tmp_path / "broken.xml").write_text(TINY.replace('<site name="goal"', '<site name="nogoal"'))
+    path = tmp_path / "v.toml"
+    path.write_text(
+        'agents = ["gp-single"]\n[config]\nladder = ["grid", "grid"]\nmax_samples = 60\n'
+        'eval.episodes = 1\n[vary]\nscene = ["tiny.xml", "broken.xml"]\n'
+    )
+    runs = load_sweep(path).runs()
+    assert {r.config["scene"] for r in runs} == {
+        str(tmp_path / n) for n in ("tiny.xml", "broken.xml")
+    }
+    # In a process pool, the broken scene's SceneError (not picklable as raised) comes back as
+    # its message, and the other run still finishes.
+    result = run_sweep(load_sweep(path), tmp_path / "out", workers=2, progress=False, plots=False)
+    assert result.ran == 1 and len(result.failed) == 1
+    (error,) = result.failed.values()
+    assert error.startswith("SceneError: ") and "broken.xml" in error and "goal" in error

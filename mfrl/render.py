@@ -126,6 +126,17 @@ def _scene_model(scene: Scene) -> tuple[mujoco.MjModel, Quadrotor]:
     return model, quad
 
 
+def _fix_vertical_extent(scn: mujoco.MjvScene, extent: float) -> None:
+    """Make the orthographic view exactly ``extent`` metres tall, centred on the look-at point.
+
+    How MuJoCo turns a free camera's ``fovy`` into an orthographic extent changed between
+    releases (up to 4.0: ``fovy`` metres; from 4.1: ``2 * distance * tan(fovy / 2)``), so the
+    frustum is set here, after ``update_scene``, where every release reads it from."""
+    for glcam in scn.camera:  # both eyes; the mono view uses the first
+        glcam.frustum_bottom, glcam.frustum_top = -0.5 * extent, 0.5 * extent
+        glcam.frustum_center = 0.0
+
+
 def _top_down(
     scene: Scene, model: mujoco.MjModel, data: mujoco.MjData, r: mujoco.Renderer
 ) -> list[tuple[np.ndarray, tuple[float, float, float, float]]]:
@@ -157,6 +168,7 @@ def _top_down(
                 if o.level > level:
                     model.geom_group[ids[o.name]] = HIDDEN_GROUP
             r.update_scene(data, cam, opt)
+            _fix_vertical_extent(r.scene, metres_per_px * height)
             for flag in flags:
                 r.scene.flags[flag] = 0  # meaningless from straight above, and slow
             image = r.render()[r0 : r0 + ch, c0 : c0 + cw].copy()

@@ -112,16 +112,17 @@ def scene() -> None:
 
 
 @scene.command("check")
-@click.argument("file", type=click.Path(path_type=Path))
+@click.argument("file", type=click.Path(path_type=Path), metavar="FILE|NAME")
 def scene_check(file: Path) -> None:
     """Validate a scene and print what each ladder level sees."""
+    from mfrl.config import resolve_scene
     from mfrl.scene_check import check_scene
 
-    click.echo(check_scene(file))
+    click.echo(check_scene(resolve_scene(file)))
 
 
 @scene.command("show")
-@click.argument("file", type=click.Path(path_type=Path))
+@click.argument("file", type=click.Path(path_type=Path), metavar="FILE|NAME")
 @click.option(
     "--out",
     type=click.Path(path_type=Path),
@@ -131,9 +132,10 @@ def scene_check(file: Path) -> None:
 )
 def scene_show(file: Path, out: Path) -> None:
     """Render the scene offscreen: top-down per ladder level, and a perspective view."""
+    from mfrl.config import resolve_scene
     from mfrl.render import render_scene
 
-    for path in render_scene(file, out):
+    for path in render_scene(resolve_scene(file), out):
         click.echo(str(path))
 
 

@@ -17,9 +17,9 @@ from typing import Any, Literal, get_args, get_origin, get_type_hints
 import tomli_w
 
 from mfrl.errors import ConfigError
+from mfrl.resources import data_dir
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
-SCENES_DIR = REPO_ROOT / "scenes"
+SCENES_DIR = data_dir("scenes")
 DEFAULT_SCENE = "four_walls"
 #: Rung types a ladder may name, bottom first; the registry in mfrl.ladder builds them.
 RUNG_TYPES = ("grid", "mujoco", "mujoco-wind", "mavlink")
@@ -161,7 +161,7 @@ class Config:
 
 
 def resolve_scene(scene: str | Path) -> Path:
-    """A scene path as given, or the name of a scene shipped in ``scenes/``."""
+    """A scene path as given, or the name of a scene shipped with mfrl (``scenes/``)."""
     p = Path(scene)
     if p.suffix == "" and not p.exists():
         p = SCENES_DIR / f"{scene}.xml"

@@ -31,10 +31,12 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from mfrl.resources import data_dir
+
 __all__ = ["DEFAULT_MODEL", "N_RANGEFINDERS", "Quadrotor", "QuadrotorParams"]
 
 #: The default model: the vehicle over a floor.
-DEFAULT_MODEL = Path(__file__).resolve().parents[2] / "models" / "quadrotor" / "scene.xml"
+DEFAULT_MODEL = data_dir("models") / "quadrotor" / "scene.xml"
 #: Eight horizontal beams (body azimuth 0, 45, ..., 315 degrees, counter-clockwise) and one down.
 N_RANGEFINDERS = 9
 

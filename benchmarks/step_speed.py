@@ -1,4 +1,4 @@
-"""One whole GP-MFRL step on four_walls at n = 1000 samples (issue target: under 20 ms).
+"""One whole GP-MFRL step on four_walls at n = 1000 samples (target: under 20 ms).
 
     python benchmarks/step_speed.py [--json] [--no-baseline]
 

@@ -1,4 +1,4 @@
-"""Value iteration speed on an N x N grid with 4 actions (issue target: 81 x 81 under 0.2 s).
+"""Value iteration speed on an N x N grid with 4 actions (target: 81 x 81 under 0.2 s).
 
     python benchmarks/vi_speed.py [--n 81] [--json]
 

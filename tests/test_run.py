@@ -71,7 +71,7 @@ def test_learns_a_good_policy(grid_run):
     assert s["switches"] >= 1 and s["samples_per_rung"][0] > 0
 
 
-def test_log_records_what_the_issue_names(grid_run):
+def test_each_log_line_has_rung_state_action_next_state_reward_variance(grid_run):
     line = json.loads((grid_run / "samples.jsonl").read_text().splitlines()[0])
     assert {"rung", "state", "action", "next_state", "reward", "variance"} <= set(line)
 

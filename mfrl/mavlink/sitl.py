@@ -6,7 +6,7 @@ MuJoCo-wind rung's wind field. It boots on the ground at the scene's start cell 
 its local NED origin (``heading_deg``: compass bearing of the scene's +y axis). It speaks the
 subset of MAVLink 2 the mavlink rung uses, the way ArduPilot Copter 4.7 does in GUIDED mode
 (``autopilot="ardupilot"``) or PX4 in OFFBOARD (``autopilot="px4"``); the differences are the
-ones listed in the mavlink issue:
+ones below:
 
 * heartbeat (autopilot 3 / 12, armed in ``base_mode & 128``, the mode in ``custom_mode``),
   ``SYS_STATUS`` (pre-arm health bit, battery), ``EXTENDED_SYS_STATE.landed_state``,

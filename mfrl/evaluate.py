@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -18,9 +18,11 @@ class EvalResult:
     shortest_steps: int | None
     mean_return: float
     mean_discounted_return: float
+    route: tuple[tuple[float, float], ...] = field(default=(), repr=False)  # episode 1's positions
 
     def to_dict(self) -> dict:
-        return dict(self.__dict__)
+        """The figures (``summary.json``'s ``eval``), without the route."""
+        return {k: v for k, v in self.__dict__.items() if k != "route"}
 
 
 def rollout(
@@ -31,14 +33,19 @@ def rollout(
     start, goal = grid.cell_of(rung.scene.start), grid.cell_of(rung.scene.goal)
     shortest = grid.shortest_path_steps(start, goal)
     steps_to_goal, returns, disc = [], [], []
+    route: list[tuple[float, float]] = []
     for ep in range(episodes):
         pos = rung.reset(seed=seed + ep)
+        if ep == 0:
+            route.append((float(pos[0]), float(pos[1])))
         total, discounted = 0.0, 0.0
         for t in range(max_steps):
             tr = rung.step(int(policy[grid.cells_of(pos)[0]]))
             total += tr.reward
             discounted += gamma**t * tr.reward
             pos = tr.next_state
+            if ep == 0:
+                route.append((float(pos[0]), float(pos[1])))
             if grid.cells_of(pos)[0] == rung.goal_cell:
                 steps_to_goal.append(t + 1)
                 break
@@ -57,4 +64,5 @@ def rollout(
         shortest_steps=shortest,
         mean_return=float(np.mean(returns)),
         mean_discounted_return=float(np.mean(disc)),
+        route=tuple(route),
     )

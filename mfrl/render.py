@@ -121,6 +121,7 @@ def _view(scene: Scene, margin: float = 0.5) -> tuple[np.ndarray, float, float]:
 def _scene_model(scene: Scene) -> tuple[mujoco.MjModel, Quadrotor]:
     """Every obstacle and the vehicle hovering over the start."""
     model = compose(scene, scene.max_level, offscreen=IMAGE_SIZE)
+    _separate_shared_faces(model, [o.name for o in scene.obstacles], max(_view(scene)[1:]))
     quad = Quadrotor(model, prefix=VEHICLE_PREFIX)
     quad.reset((*scene.start, scene.altitude))
     return model, quad
@@ -135,6 +136,18 @@ def _fix_vertical_extent(scn: mujoco.MjvScene, extent: float) -> None:
     for glcam in scn.camera:  # both eyes; the mono view uses the first
         glcam.frustum_bottom, glcam.frustum_top = -0.5 * extent, 0.5 * extent
         glcam.frustum_center = 0.0
+
+
+def _separate_shared_faces(model: mujoco.MjModel, names: list[str], span: float) -> None:
+    """Keep walls that share a face (or a top) from z-fighting: grow each obstacle by a different
+    few millimetres and fit the depth range to the scene (near 1 m, far 8 spans instead of MuJoCo's
+    0.01-50 extents), so the depth buffer resolves the difference. Only this picture's model
+    changes; 4 mm is far below a pixel."""
+    for k, name in enumerate(names):
+        model.geom_size[model.geom(name).id] += 1e-3 * (1 + k % 4)
+    extent = float(model.stat.extent)
+    model.vis.map.znear = 1.0 / extent
+    model.vis.map.zfar = 8.0 * span / extent
 
 
 def _top_down(

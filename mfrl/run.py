@@ -109,7 +109,7 @@ def execute(
     if plots:
         from mfrl.plots import plot_run  # matplotlib only once learning is over
 
-        summary["plots"] = plot_run(run_dir, agent, policy)
+        summary["plots"] = plot_run(run_dir, agent, policy, result.route)
         (run_dir / SUMMARY_FILE).write_text(json.dumps(summary, indent=2) + "\n")
     ladder.close()
     return summary

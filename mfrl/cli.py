@@ -66,6 +66,12 @@ def run(config_path, scene, ladder, seed, agent_name, out, resume, quiet, connec
         f"switches={summary['switches']} eval: success={ev['success_rate']:.2f} "
         f"path_ratio={ratio} wall={summary['wall_s']:.1f}s"
     )
+    sim = summary.get("eval_simulated")
+    if sim is not None:  # a vehicle on top: its confirmation flights above, the simulation here
+        click.echo(
+            f"eval ({ev['rung']}, {ev['episodes']} flights): success={ev['success_rate']:.2f}; "
+            f"eval ({sim['rung']}, {sim['episodes']} roll-outs): success={sim['success_rate']:.2f}"
+        )
     click.echo(f"summary: {run_dir / 'summary.json'}")
 
 

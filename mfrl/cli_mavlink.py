@@ -219,8 +219,15 @@ def fly(connect, config_path, scene, ladder, seed, out, dry_run, allow_real_vehi
             summary = execute(cfg, run_dir, progress=update)
     finally:
         release(client)
-    ev = summary["eval"]
+    ev, sim = summary["eval"], summary.get("eval_simulated")
+    where = "on the vehicle" if ev.get("rung") == "mavlink" else f"in {ev.get('rung')}"
+    also = (
+        ""
+        if sim is None
+        else f" ({ev['episodes']} flights); in {sim['rung']}: "
+        + (f"success={sim['success_rate']:.2f} ({sim['episodes']} roll-outs)")
+    )
     click.echo(
         f"converged={summary['converged']} samples={summary['samples_per_rung']} "
-        f"eval on the vehicle: success={ev['success_rate']:.2f}; summary: {run_dir}/summary.json"
+        f"eval {where}: success={ev['success_rate']:.2f}{also}; summary: {run_dir}/summary.json"
     )

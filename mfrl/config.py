@@ -60,11 +60,16 @@ class RungConfig:
     link_loss_timeout: float = 3.0  # s without a vehicle heartbeat: link lost
     link_loss_action: Literal["land", "hold"] = "land"  # commanded when the link returns
     link_return_timeout: float = 60.0  # s to wait for the link to return after a loss
-    connect_timeout: float = 15.0  # s for the heartbeat and the position estimate
+    connect_timeout: float = 60.0  # s for the first heartbeat (a booting autopilot, with progress)
+    ready_timeout: float = 180.0  # s for a position estimate and, before arming, pre-arm readiness
     command_timeout: float = 1.0  # s per attempt of a command
     command_retries: int = 5  # attempts per command
     setpoint_rate: float = 10.0  # Hz of the position setpoint stream (vehicle time)
     move_timeout: float = 5.0  # s a move may take beyond its nominal time (vehicle time)
+    # A move has arrived within this distance of its target cell centre (m) ... ; auto: per
+    # autopilot, from its measured hover wander (docs/flying.md)
+    arrival_tolerance: float | Literal["auto"] = "auto"
+    arrival_speed: float | Literal["auto"] = "auto"  # ... moving slower than this (m/s)
     gcs_system_id: int = 255  # our MAVLink system id (the autopilot's GCS failsafe counts it)
     vehicle_system_id: int = 0  # 0: the first vehicle heard
     signing_key_file: str = ""  # MAVLink 2 signing: a file with 64 hex digits or a passphrase
@@ -128,6 +133,10 @@ class EvalConfig:
     curve_every: int = 0  # learning curve: evaluate every this many top-rung samples (0: off)
     curve_episodes: int = 10  # greedy roll-outs per learning-curve point
     curve_max_steps: int = 0  # step limit of a learning-curve roll-out; 0: max_episode_steps
+    # A real vehicle on top (mavlink): `episodes` roll-outs run in the highest simulated rung,
+    # plus this many confirmation flights on the vehicle; curve points fly it only if asked.
+    vehicle_episodes: int = 2
+    curve_on_vehicle: bool = False
 
 
 @dataclass
@@ -224,7 +233,7 @@ def validate(cfg: Config) -> None:
     _positive(cfg, "gp.max_fit_points", g.max_fit_points)
     _positive(cfg, "eval.episodes", cfg.eval.episodes)
     _positive(cfg, "eval.curve_episodes", cfg.eval.curve_episodes)
-    for key in ("curve_every", "curve_max_steps"):
+    for key in ("curve_every", "curve_max_steps", "vehicle_episodes"):
         if getattr(cfg.eval, key) < 0:
             raise ConfigError(f"eval.{key}", f"must be >= 0, got {getattr(cfg.eval, key)}")
     for i, r in enumerate(cfg.rungs):
@@ -271,6 +280,7 @@ def _validate_mavlink(prefix: str, r: RungConfig) -> None:
         "link_loss_timeout",
         "link_return_timeout",
         "connect_timeout",
+        "ready_timeout",
         "command_timeout",
         "setpoint_rate",
     ):
@@ -284,6 +294,10 @@ def _validate_mavlink(prefix: str, r: RungConfig) -> None:
         )
     if not r.move_timeout >= 0:
         raise ConfigError(f"{prefix}.move_timeout", f"must be >= 0, got {r.move_timeout}")
+    for key in ("arrival_tolerance", "arrival_speed"):
+        v = getattr(r, key)
+        if v != "auto" and not (v > 0 and math.isfinite(v)):
+            raise ConfigError(f"{prefix}.{key}", f'must be > 0 or "auto", got {v}')
     if r.command_retries < 1:
         raise ConfigError(f"{prefix}.command_retries", f"must be >= 1, got {r.command_retries}")
     if r.altitude != "auto" and not (r.altitude > 0 and math.isfinite(r.altitude)):

@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from mfrl.grid import OccupancyGrid
 from mfrl.rungs.base import Rung
 
 
@@ -19,6 +20,7 @@ class EvalResult:
     mean_return: float
     mean_discounted_return: float
     route: tuple[tuple[float, float], ...] = field(default=(), repr=False)  # episode 1's positions
+    timeouts: int = 0  # moves that ended by time, not arrival (rungs that report it)
 
     def to_dict(self) -> dict:
         """The figures (``summary.json``'s ``eval``), without the route."""
@@ -26,21 +28,31 @@ class EvalResult:
 
 
 def rollout(
-    rung: Rung, policy: np.ndarray, episodes: int, max_steps: int, gamma: float, seed: int
+    rung: Rung,
+    policy: np.ndarray,
+    episodes: int,
+    max_steps: int,
+    gamma: float,
+    seed: int,
+    policy_grid: OccupancyGrid | None = None,
 ) -> EvalResult:
-    """Run ``policy`` (an action per cell of ``rung.grid``) from the start, ``episodes`` times."""
+    """Run ``policy`` (an action per cell of ``policy_grid``, default ``rung.grid``) from the
+    start, ``episodes`` times."""
     grid = rung.grid
+    pgrid = policy_grid or grid
     start, goal = grid.cell_of(rung.scene.start), grid.cell_of(rung.scene.goal)
     shortest = grid.shortest_path_steps(start, goal)
     steps_to_goal, returns, disc = [], [], []
     route: list[tuple[float, float]] = []
+    timeouts = 0
     for ep in range(episodes):
         pos = rung.reset(seed=seed + ep)
         if ep == 0:
             route.append((float(pos[0]), float(pos[1])))
         total, discounted = 0.0, 0.0
         for t in range(max_steps):
-            tr = rung.step(int(policy[grid.cells_of(pos)[0]]))
+            tr = rung.step(int(policy[pgrid.cells_of(pos)[0]]))
+            timeouts += bool(tr.info.get("timeout"))
             total += tr.reward
             discounted += gamma**t * tr.reward
             pos = tr.next_state
@@ -65,4 +77,5 @@ def rollout(
         mean_return=float(np.mean(returns)),
         mean_discounted_return=float(np.mean(disc)),
         route=tuple(route),
+        timeouts=timeouts,
     )

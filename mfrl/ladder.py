@@ -17,6 +17,8 @@ from mfrl.rungs.base import Rung
 from mfrl.scene import Scene
 
 RungFactory = Callable[[Scene, RungConfig, int], Rung]
+#: Rungs that fly a real vehicle (or one in real time): evaluated sparingly (docs/flying.md).
+VEHICLE_RUNGS = frozenset({"mavlink"})
 _REGISTRY: dict[str, RungFactory] = {}
 
 
@@ -129,6 +131,12 @@ def make_rung(name: str, scene: Scene, rc: RungConfig, seed: int, index: int = 0
             f"rung {name!r} is not available yet; available: {', '.join(available())}",
         )
     return _REGISTRY[name](scene, rc, seed)
+
+
+def simulated_below(ladder: Sequence[str]) -> int | None:
+    """Index of the highest rung that is not a vehicle (None if every rung is one)."""
+    sims = [i for i, name in enumerate(ladder) if name not in VEHICLE_RUNGS]
+    return sims[-1] if sims else None
 
 
 class Ladder(Sequence[Rung]):

@@ -17,8 +17,8 @@ from mfrl import __version__
 from mfrl.agents import Agent, make_agent
 from mfrl.config import Config, load_config
 from mfrl.errors import MfrlError
-from mfrl.evaluate import rollout
-from mfrl.ladder import Ladder, make_rung, resolve_rungs
+from mfrl.evaluate import EvalResult, rollout
+from mfrl.ladder import VEHICLE_RUNGS, Ladder, make_rung, resolve_rungs, simulated_below
 from mfrl.rungs.base import Rung
 from mfrl.runlog import RunLog, read_samples
 from mfrl.scene import load_scene
@@ -72,7 +72,6 @@ def execute(
     for sample in read_samples(run_dir / SAMPLES_FILE):
         agent.observe(sample, live=False)
         replayed += 1
-    top = len(cfg.ladder) - 1
     curve = Curve(cfg, scene, run_dir / CURVE_FILE) if cfg.eval.curve_every else None
     try:
         with RunLog(run_dir / SAMPLES_FILE) as log:
@@ -89,21 +88,12 @@ def execute(
             curve.close()
     learn_s = time.perf_counter() - t0 - (curve.seconds if curve else 0.0)
     policy = agent.policy()
-    eval_rung = make_rung(cfg.ladder[top], scene, cfg.rungs[top], cfg.eval.seed, top)
-    try:
-        result = rollout(
-            eval_rung,
-            policy,
-            cfg.eval.episodes,
-            cfg.max_episode_steps,
-            cfg.agent.gamma,
-            cfg.eval.seed,
-        )
-    finally:
-        eval_rung.close()
-    summary = build_summary(cfg, agent, result.to_dict(), learn_s, replayed)
+    result, evaluations = final_evaluations(cfg, scene, policy, ladder)
+    summary = build_summary(cfg, agent, evaluations[0], learn_s, replayed)
+    if len(evaluations) > 1:
+        summary["eval_simulated"] = evaluations[1]
     if curve:
-        summary["curve"] = curve.finish(agent, result.to_dict())
+        summary["curve"] = curve.finish(agent, evaluations[0])
     summary["wall_s"] = round(time.perf_counter() - t0, 3)
     (run_dir / SUMMARY_FILE).write_text(json.dumps(summary, indent=2) + "\n")
     if plots:
@@ -113,6 +103,53 @@ def execute(
         (run_dir / SUMMARY_FILE).write_text(json.dumps(summary, indent=2) + "\n")
     ladder.close()
     return summary
+
+
+def evaluate_in(
+    cfg: Config, scene, index: int, policy: Any, episodes: int, seed: int, policy_grid: Any
+) -> EvalResult:
+    """Roll ``policy`` out ``episodes`` times in a fresh instance of ladder rung ``index``."""
+    rung = make_rung(cfg.ladder[index], scene, cfg.rungs[index], seed, index)
+    try:
+        return rollout(
+            rung,
+            policy,
+            episodes,
+            cfg.max_episode_steps,
+            cfg.agent.gamma,
+            seed,
+            policy_grid=policy_grid,
+        )
+    finally:
+        rung.close()
+
+
+def final_evaluations(
+    cfg: Config, scene, policy: Any, ladder: Ladder
+) -> tuple[EvalResult, list[dict[str, Any]]]:
+    """The final policy's evaluations, each naming its rung: the top rung's ``eval.episodes``
+    roll-outs; with a vehicle on top, ``eval.vehicle_episodes`` confirmation flights on it (the
+    first entry, ``eval``) and ``eval.episodes`` roll-outs in the highest simulated rung
+    (``eval_simulated``), so a real vehicle never flies a silent 20-episode evaluation. The
+    result returned is the first entry's (its route is drawn)."""
+    top = len(cfg.ladder) - 1
+    grid = ladder[top].grid
+    plan: list[tuple[int, int]] = [(top, cfg.eval.episodes)]
+    if cfg.ladder[top] in VEHICLE_RUNGS:
+        sim = simulated_below(cfg.ladder)
+        flights = cfg.eval.vehicle_episodes
+        plan = [(top, flights)] if flights else []
+        if sim is not None:
+            plan.append((sim, cfg.eval.episodes))
+        elif not flights:
+            plan = [(top, 1)]
+    results: list[tuple[EvalResult, dict[str, Any]]] = []
+    for i, (index, episodes) in enumerate(plan):
+        r = evaluate_in(cfg, scene, index, policy, episodes, cfg.eval.seed, grid)
+        results.append((r, {**r.to_dict(), "rung": cfg.ladder[index], "rung_index": index}))
+        if i == 0 and index == top and len(plan) > 1:
+            ladder.close()  # the vehicle lands before the simulated roll-outs
+    return results[0][0], [d for _, d in results]
 
 
 def build_summary(
@@ -165,7 +202,15 @@ class Curve:
         self.seconds = 0.0  # spent evaluating (not learning)
         top = len(cfg.ladder) - 1
         self.seed = cfg.eval.seed + 1
-        self.rung: Rung | None = make_rung(cfg.ladder[top], scene, cfg.rungs[top], self.seed, top)
+        where = top  # a vehicle on top flies curve points only with eval.curve_on_vehicle
+        if cfg.ladder[top] in VEHICLE_RUNGS and not cfg.eval.curve_on_vehicle:
+            sim = simulated_below(cfg.ladder)
+            where = top if sim is None else sim
+        self.rung_name = cfg.ladder[where]
+        self.rung: Rung | None = make_rung(
+            cfg.ladder[where], scene, cfg.rungs[where], self.seed, where
+        )
+        self.policy_grid = scene.occupancy(cfg.rungs[top].cell_size, 0)  # the top rung's cells
 
     def maybe_record(self, agent: Agent) -> None:
         n = agent.samples_per_rung[agent.top]
@@ -181,8 +226,9 @@ class Curve:
             self.cfg.eval.curve_max_steps or self.cfg.max_episode_steps,
             self.cfg.agent.gamma,
             self.seed,
+            policy_grid=self.policy_grid,
         )
-        self._write(_point(agent, result.to_dict()))
+        self._write({**_point(agent, result.to_dict()), "rung": self.rung_name})
         self.seconds += time.perf_counter() - t0
 
     def _write(self, point: dict[str, Any]) -> None:
@@ -192,7 +238,7 @@ class Curve:
 
     def finish(self, agent: Agent, evaluation: dict[str, Any]) -> dict[str, Any]:
         """Add the final evaluation as the last point; the figures summary.json reports."""
-        self._write({**_point(agent, evaluation), "final": True})
+        self._write({**_point(agent, evaluation), "rung": evaluation.get("rung"), "final": True})
         hit = next((p for p in self.points if p["success_rate"] >= SUCCESS_RATE), None)
         return {
             "every": self.every,

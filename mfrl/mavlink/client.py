@@ -180,6 +180,7 @@ class VehicleClient:
         self.failsafe = FS_NONE
         self.flew = False  # we armed it or sent it motion commands
         self.closed = False
+        self._noted: set[str] = set()
         self.users = 0
         self._thread = threading.Thread(
             target=self._run, name=f"mavlink {self.address}", daemon=True
@@ -628,14 +629,27 @@ class VehicleClient:
         if not self.wait(lambda: self.armed, 3.0, vehicle_time=True):
             raise CommandRefusedError(f"{self.peer} acknowledged arming but reports disarmed")
 
-    def takeoff(self, altitude: float, amsl_offset: float = 0.0) -> None:
+    def takeoff(
+        self,
+        altitude: float,
+        amsl_offset: float = 0.0,
+        *,
+        ground: float | None = None,
+        rise: float = 0.25,
+    ) -> None:
         """``NAV_TAKEOFF`` to ``altitude`` m above the take-off point (PX4: plus
-        ``amsl_offset``, the home altitude above mean sea level)."""
+        ``amsl_offset``, the home altitude above mean sea level), at the current position
+        (latitude and longitude NaN: PX4 takes 0, 0 as a target on the equator). The command
+        counts as done once the vehicle is ``rise`` m above ``ground`` (its NED down before the
+        take-off; default: the current estimate)."""
         self.flew = True
+        lp0 = self.local_position()
+        ground = ground if ground is not None else (lp0.z if lp0 is not None else 0.0)
 
-        def climbing() -> bool:
+        def climbing() -> bool:  # the rung checks the climb itself afterwards
             lp = self.local_position()
-            return self.landed_state in (IN_AIR, TAKEOFF) or (lp is not None and -lp.z > 0.3)
+            up = lp is not None and ground - lp.z >= rise
+            return up or self.landed_state in (IN_AIR, TAKEOFF)
 
         self.command(
             mavlink.MAV_CMD_NAV_TAKEOFF,
@@ -643,13 +657,41 @@ class VehicleClient:
             0,
             0,
             math.nan,
-            0,
-            0,
+            math.nan,
+            math.nan,
             altitude + amsl_offset,
             done=climbing,
             motion=True,
             what=f"the take-off to {altitude:g} m",
         )
+
+    def disarm_on_ground(self) -> bool:
+        """After a take-off that did not climb: disarm if on the ground, else LAND. Never
+        raises; True if it is disarmed."""
+        self.stop_stream()
+        if not self.armed:
+            return True
+        try:
+            if self.landed_state in (0, ON_GROUND):
+                self.command(
+                    mavlink.MAV_CMD_COMPONENT_ARM_DISARM,
+                    0,
+                    done=lambda: not self.armed,
+                    motion=True,
+                    what="disarming",
+                )
+                return self.wait(lambda: not self.armed, 3.0, vehicle_time=True)
+        except MavlinkError as e:
+            log.error("could not disarm %s: %s", self.peer, e)
+        self.land()
+        return not self.armed
+
+    def note_once(self, key: str) -> bool:
+        """True the first time ``key`` is noted on this link (say a thing once per link)."""
+        if key in self._noted:
+            return False
+        self._noted.add(key)
+        return True
 
     def set_message_interval(self, message_id: int, hz: float) -> None:
         self.command(

@@ -29,10 +29,13 @@ class FlightSettings:
     link_loss_action: str
     link_return_timeout: float
     connect_timeout: float
+    ready_timeout: float
     command_timeout: float
     command_retries: int
     setpoint_rate: float
     move_timeout: float
+    arrival_tolerance: float | None  # None: per autopilot (mfrl.rungs.mavlink.ARRIVAL)
+    arrival_speed: float | None
     gcs_system_id: int
     vehicle_system_id: int
     signing_key_file: str
@@ -62,10 +65,13 @@ def flight_settings(rc: RungConfig, scene: Scene, start: tuple[float, float]) ->
         link_loss_action=rc.link_loss_action,
         link_return_timeout=rc.link_return_timeout,
         connect_timeout=rc.connect_timeout,
+        ready_timeout=rc.ready_timeout,
         command_timeout=rc.command_timeout,
         command_retries=rc.command_retries,
         setpoint_rate=rc.setpoint_rate,
         move_timeout=rc.move_timeout,
+        arrival_tolerance=None if rc.arrival_tolerance == "auto" else rc.arrival_tolerance,
+        arrival_speed=None if rc.arrival_speed == "auto" else rc.arrival_speed,
         gcs_system_id=rc.gcs_system_id,
         vehicle_system_id=rc.vehicle_system_id,
         signing_key_file=rc.signing_key_file,

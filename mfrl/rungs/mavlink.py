@@ -5,9 +5,10 @@ The grid is anchored at the take-off point (the scene's start cell centre, local
 from the centre of the vehicle's cell to the centre of the neighbouring cell at the configured
 altitude: a position setpoint (``SET_POSITION_TARGET_LOCAL_NED``, type mask 0x0DF8) streamed at
 ``setpoint_rate`` and moving along the segment at ``min(max_speed, cell_size / dt)``, until the
-vehicle has arrived (within :data:`ARRIVAL_FRACTION` of a cell and slower than
-:data:`ARRIVAL_SPEED`) or the move's time is up (``move_timeout`` beyond the nominal time). The
-observed next state is where the vehicle is then (``LOCAL_POSITION_NED``).
+vehicle has arrived (within ``arrival_tolerance`` of the target and slower than
+``arrival_speed``; auto: per autopilot, :data:`ARRIVAL`) or the move's time is up
+(``move_timeout`` beyond the nominal time). The observed next state is where the vehicle is
+then (``LOCAL_POSITION_NED``).
 
 * **Blocked moves** (collision reward, ``info["blocked"]``, the vehicle stays): a target outside
   the grid (``"arena"``) or the geofence (``"fence"``), a cell the scene's map blocks
@@ -66,23 +67,33 @@ from mfrl.mavlink.errors import (
     CommandTimeoutError,
     ConsentError,
     LinkLostError,
+    LinkTimeoutError,
     VehicleError,
 )
 from mfrl.mavlink.frames import beam_world_direction, rotation_of
 from mfrl.mavlink.protocol import mavlink
+from mfrl.mavlink.readiness import readiness, wait_ready, wait_until
 from mfrl.mavlink.safety import Carrot, SafetyGate
 from mfrl.mavlink.settings import FlightSettings, flight_settings
 from mfrl.rungs.base import ACTIONS, Rung, Transition
 from mfrl.scene import Scene
 
-__all__ = ["ARRIVAL_FRACTION", "ARRIVAL_SPEED", "MavlinkRung"]
+__all__ = ["ARRIVAL", "ARRIVAL_FRACTION", "ARRIVAL_SPEED", "MavlinkRung", "prepare"]
 
 log = logging.getLogger("mfrl.mavlink")
 
-#: A move has arrived within this fraction of a cell of its target ...
+#: A move has arrived within this fraction of a cell of its target (at least) ...
 ARRIVAL_FRACTION = 0.1
 #: ... when slower than this (m/s).
 ARRIVAL_SPEED = 0.25
+#: Per autopilot: (arrival distance, m; arrival speed, m/s) that fit its measured hover wander
+#: holding a position setpoint (docs/flying.md): PX4 SIH wanders about +-0.2 m at 0.1-0.4 m/s.
+ARRIVAL = {"ArduPilot": (0.15, 0.3), "PX4": (0.35, 0.5)}
+#: A take-off has started climbing once this far above the ground estimate at arming (m, at
+#: most this fraction of the flight altitude) ...
+CLIMB_RISE, CLIMB_FRACTION = 0.25, 0.25
+#: ... within this many vehicle seconds of its acceptance; else it is tried once more.
+CLIMB_WAIT = 8.0
 #: A step starts with a flight to the cell centre when farther from it than this fraction.
 SETTLE_FRACTION = 0.25
 #: Range readings whose hit point lies below this height (m) are floor returns.
@@ -103,7 +114,10 @@ RATES = {
     "EXTENDED_SYS_STATE": 2.0,
     "GLOBAL_POSITION_INT": 2.0,
 }
-ARDUPILOT_RATES = {"EKF_STATUS_REPORT": 1.0}
+AUTOPILOT_RATES = {
+    "ArduPilot": {"EKF_STATUS_REPORT": 1.0},
+    "PX4": {"ESTIMATOR_STATUS": 1.0, "HOME_POSITION": 0.5},
+}
 
 
 class MavlinkRung(Rung):
@@ -158,7 +172,6 @@ class MavlinkRung(Rung):
         self._dry_started = False
         self._override = False  # someone else took the vehicle out of guided flight
         self._seen_blocked: set[tuple[int, int]] = set()  # cells the rangefinders saw blocked
-        self._warned_beams: set[int] = set()
         self.client: VehicleClient | None = None
         self.client = self._connect()
 
@@ -167,7 +180,9 @@ class MavlinkRung(Rung):
         client = shared_client(self.settings.address, client_options(self.settings, self._echo))
         try:
             if client.users == 1:
-                prepare(client, self.settings.connect_timeout)
+                prepare(
+                    client, self.settings.connect_timeout, self.settings.ready_timeout, self._echo
+                )
             else:
                 client.wait_heartbeat()
         except BaseException:
@@ -283,14 +298,18 @@ class MavlinkRung(Rung):
                 f"{client.peer} is on the ground at scene ({x:.1f}, {y:.1f}), outside the fence "
                 f"{self.fence}; carry it to the take-off point"
             )
+        if not client.armed:
+            wait_ready(client, self.settings.ready_timeout, self._echo)
+        ground = client.local_position().z  # the ground estimate (NED down) before take-off
         if ap.name == "ArduPilot":
             client.set_mode("guided")
         offset = 0.0 if ap.name == "ArduPilot" else home_amsl(client)
+        rise = min(CLIMB_RISE, CLIMB_FRACTION * self.altitude)
+        said_from = time.monotonic()
         for attempt in (1, 2):
             client.arm()
             try:
-                client.takeoff(self.altitude, offset)
-                break
+                client.takeoff(self.altitude, offset, ground=ground, rise=rise)
             except CommandRefusedError:
                 # A slow link can let the autopilot's disarm-on-the-ground delay (ArduPilot
                 # DISARM_DELAY, PX4 COM_DISARM_PRFLT) pass between arming and the take-off: arm
@@ -299,20 +318,49 @@ class MavlinkRung(Rung):
                 if attempt == 2 or not disarmed:
                     raise
                 log.warning("%s disarmed before the take-off arrived: arming again", client.peer)
-        self._wait_altitude(client)
+                continue
+            if client.wait(
+                lambda: ground - client.local_position().z >= rise, CLIMB_WAIT, vehicle_time=True
+            ):
+                break
+            # accepted, but not climbing: once more, then give up safely
+            lp = client.local_position()
+            state = (
+                f"{client.describe_state()}, {ground - lp.z:.2f} m above the ground estimate "
+                f"after {CLIMB_WAIT:g} s"
+            )
+            if attempt == 2:
+                landed = client.disarm_on_ground()
+                texts = client.recent_statustext(said_from)
+                said = f'; it said: "{texts[-1]}"' if texts else ""
+                raise VehicleError(
+                    f"{client.peer} accepted the take-off to {self.altitude:g} m twice but did "
+                    f"not climb {rise:g} m ({state}){said}; "
+                    + ("disarmed it" if landed else "commanded LAND")
+                    + ": check its pre-arm and estimator state (mfrl fly --dry-run)"
+                )
+            log.warning(
+                "%s accepted the take-off but is not climbing (%s): trying again",
+                client.peer,
+                state,
+            )
+        self._wait_altitude(client, ground)
         self._start_guided(client)
 
-    def _wait_altitude(self, client: VehicleClient) -> None:
+    def _wait_altitude(self, client: VehicleClient, ground: float) -> None:
         target = self.altitude - max(0.1, 0.1 * self.altitude)
 
         def high() -> bool:
             lp = client.local_position()
-            return -lp.z >= target and client.landed_state in (0, IN_AIR, TAKEOFF)
+            up = min(-lp.z, ground - lp.z)  # above the origin and above the ground estimate
+            return up >= target and client.landed_state in (0, IN_AIR, TAKEOFF)
 
         if not client.wait(high, self.altitude / 0.3 + 10.0, vehicle_time=True):
+            lp = client.local_position()
             raise VehicleError(
                 f"{client.peer} did not climb to {self.altitude:g} m after take-off "
-                f"({client.describe_state()}, altitude {-client.local_position().z:.2f} m)"
+                f"({client.describe_state()}, altitude {-lp.z:.2f} m, "
+                f"{ground - lp.z:.2f} m above the ground estimate)"
             )
 
     def _start_guided(self, client: VehicleClient) -> None:
@@ -356,7 +404,7 @@ class MavlinkRung(Rung):
         """Fly to ``target`` (scene x, y at altitude); (tripped by ``guard``, timed out)."""
         ned = self._ned(target)
         carrot = client.fly_to(ned, self.speed)
-        tol = ARRIVAL_FRACTION * self.grid.cell_size
+        tol, slowest = self.arrival(client)
         tripped = False
 
         def finished() -> bool:
@@ -368,7 +416,7 @@ class MavlinkRung(Rung):
                 return True
             lp = client.local_position()
             close = math.dist((lp.x, lp.y, lp.z), ned) < tol
-            slow = math.sqrt(lp.vx**2 + lp.vy**2 + lp.vz**2) < ARRIVAL_SPEED
+            slow = math.sqrt(lp.vx**2 + lp.vy**2 + lp.vz**2) < slowest
             return close and slow and carrot.done(client.clock.now())
 
         timeout = carrot.duration + self.settings.move_timeout + 2.0 * self.dt
@@ -386,6 +434,17 @@ class MavlinkRung(Rung):
                 " the rung stopped sending and leaves the vehicle to whoever has it"
             )
         return tripped, not arrived
+
+    def arrival(self, client: VehicleClient) -> tuple[float, float]:
+        """(distance, m; speed, m/s) within which a move has arrived: the settings', else the
+        autopilot's (:data:`ARRIVAL`), at least :data:`ARRIVAL_FRACTION` of a cell."""
+        s, ap = self.settings, client.autopilot
+        tol, speed = ARRIVAL.get(ap.name if ap else "", (0.0, ARRIVAL_SPEED))
+        tol = max(tol, ARRIVAL_FRACTION * self.grid.cell_size)
+        return (
+            s.arrival_tolerance if s.arrival_tolerance is not None else tol,
+            s.arrival_speed if s.arrival_speed is not None else speed,
+        )
 
     def _settle(self, client: VehicleClient) -> np.ndarray:
         here = self._observe(client)
@@ -523,6 +582,15 @@ class MavlinkRung(Rung):
         None when the layer is off or no rangefinder looks that way."""
         if self.safety_distance <= 0:
             return None
+        if not any(rotation_of(b) in client.ranges for b in range(8)):
+            # no horizontal rangefinder at all (PX4 SIH, many frames): said once per link
+            if client.note_once("no horizontal rangefinders"):
+                log.warning(
+                    "%s reports no horizontal rangefinder: the clearance check uses the map "
+                    "and the fence only",
+                    client.peer,
+                )
+            return None
         ux, uy = (float(v) for v in ACTIONS[action])
         tx, ty = float(target[0]), float(target[1])
         anchor, safety = self.anchor, self.safety_distance
@@ -537,9 +605,13 @@ class MavlinkRung(Rung):
             beam = round((math.atan2(uy, ux) - yaw) / (math.pi / 4)) % 8
             r = client.ranges.get(rotation_of(beam))
             if r is None:
-                if beam not in self._warned_beams:
-                    self._warned_beams.add(beam)
-                    log.warning("no rangefinder along beam %d: the safety layer is blind", beam)
+                if client.note_once(f"blind beam {beam}"):
+                    log.warning(
+                        "no rangefinder along beam %d (%d deg from the nose): moves that way are "
+                        "checked against the map and the fence only",
+                        beam,
+                        beam * 45,
+                    )
                 return False
             if r.time < since or r.distance >= r.max_distance - 0.01:
                 return False
@@ -627,19 +699,64 @@ class MavlinkRung(Rung):
         )
 
 
-def prepare(client: VehicleClient, timeout: float) -> None:
-    """Heartbeat, message rates, a valid position estimate: the link is ready to fly on."""
-    client.wait_heartbeat(timeout)
+def prepare(
+    client: VehicleClient,
+    timeout: float,
+    ready_timeout: float | None = None,
+    echo: Callable[[str], None] | None = None,
+) -> None:
+    """Heartbeat (``timeout`` s), message rates, a valid position estimate (``ready_timeout`` s,
+    default ``timeout``): the link is ready to fly on. A booting autopilot is waited for, with a
+    progress line every few seconds through ``echo``."""
+    say = echo or client.opt.echo
+    ready_timeout = timeout if ready_timeout is None else ready_timeout
+    heard = wait_until(
+        client,
+        lambda: client.heartbeat is not None,
+        timeout,
+        f"a heartbeat from {client.address}",
+        lambda: "nothing heard yet (is the autopilot booting?)",
+        say,
+        check_link=False,
+    )
+    if not heard:
+        hint = "sending to this port" if client.address.listens else "running there"
+        raise LinkTimeoutError(
+            f"no MAVLink heartbeat from {client.address} within {timeout:g} s; is the vehicle "
+            f"(or mfrl sitl) {hint}? (connect_timeout)"
+        )
+    client.wait_heartbeat(timeout)  # at once; raises if the autopilot cannot be flown
     rates = dict(RATES)
-    if client.autopilot is not None and client.autopilot.name == "ArduPilot":
-        rates.update(ARDUPILOT_RATES)
+    if client.autopilot is not None:
+        rates.update(AUTOPILOT_RATES.get(client.autopilot.name, {}))
     for name, hz in rates.items():
         msg_id = getattr(mavlink, f"MAVLINK_MSG_ID_{name}")
         try:
             client.set_message_interval(msg_id, hz)
-        except CommandRefusedError as e:
+        except (CommandRefusedError, CommandTimeoutError) as e:
             log.warning("%s", e)
-    client.wait_position(timeout)
+    since = time.monotonic()
+    if not wait_until(
+        client,
+        lambda: client.local_position() is not None and _position_ok(client),
+        ready_timeout,
+        "a position estimate",
+        lambda: str(readiness(client, since)),
+        say,
+    ):
+        raise LinkTimeoutError(
+            f"{client.peer} sent no valid local position estimate within {ready_timeout:g} s "
+            f"({readiness(client, since)}); wait for the EKF / GPS lock, or check the position "
+            "source (ready_timeout)"
+        )
+
+
+def _position_ok(client: VehicleClient) -> bool:
+    ekf = client.messages.get("EKF_STATUS_REPORT")
+    if ekf is None:
+        return client.autopilot is not None and client.autopilot.name != "ArduPilot"
+    need = mavlink.EKF_POS_HORIZ_ABS | mavlink.EKF_VELOCITY_HORIZ
+    return (ekf.flags & need) == need
 
 
 def home_amsl(client: VehicleClient) -> float:

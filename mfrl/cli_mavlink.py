@@ -168,8 +168,24 @@ def sitl(
 @click.option(
     "--allow-real-vehicle", is_flag=True, help="Consent to arm and fly the vehicle (not dry)."
 )
+@click.option(
+    "--set-failsafes",
+    is_flag=True,
+    help="Consent to set the recommended link-loss failsafe parameters (then read back).",
+)
 @click.option("--quiet", is_flag=True, help="No progress display.")
-def fly(connect, config_path, scene, ladder, seed, out, dry_run, allow_real_vehicle, quiet):
+def fly(
+    connect,
+    config_path,
+    scene,
+    ladder,
+    seed,
+    out,
+    dry_run,
+    allow_real_vehicle,
+    set_failsafes,
+    quiet,
+):
     """Preflight checklist, then GP-MFRL with the vehicle as the top rung.
 
     Without --allow-real-vehicle this is a dry run unless the vehicle is on loopback.
@@ -178,6 +194,8 @@ def fly(connect, config_path, scene, ladder, seed, out, dry_run, allow_real_vehi
     from mfrl.config import load_config
     from mfrl.ladder import resolve_rungs
     from mfrl.mavlink.client import client_options, release, shared_client
+    from mfrl.mavlink.failsafes import recommended
+    from mfrl.mavlink.failsafes import set_failsafes as write_failsafes
     from mfrl.mavlink.preflight import FAIL, format_checklist, preflight
     from mfrl.mavlink.settings import flight_settings, with_connect
     from mfrl.run import execute, prepare
@@ -202,9 +220,20 @@ def fly(connect, config_path, scene, ladder, seed, out, dry_run, allow_real_vehi
     click.echo(f"mfrl fly: {mode} on {settings.address}")
     client = shared_client(settings.address, client_options(settings, click.echo))
     try:
-        prepare_link(client, settings.connect_timeout)
+        prepare_link(client, settings.connect_timeout, settings.ready_timeout, click.echo)
         checks = preflight(client, settings)
         click.echo(format_checklist(checks))
+        ap = client.autopilot.name if client.autopilot else ""
+        recs = ", ".join(f"{r.name} = {r.value:g}" for r in recommended(ap, settings.gcs_system_id))
+        if set_failsafes and settings.dry_run:
+            click.echo(f"dry run: would set the link-loss failsafes {recs}")
+        elif set_failsafes:
+            for line in write_failsafes(client, settings.gcs_system_id):
+                click.echo(line)
+            checks = preflight(client, settings)
+            click.echo(format_checklist([c for c in checks if c.name == "link-loss failsafe"]))
+        elif any(c.name == "link-loss failsafe" and c.status != "ok" for c in checks):
+            click.echo(f"recommended link-loss failsafes: {recs}; set them with --set-failsafes")
         failed = [c.name for c in checks if c.status == FAIL]
         if failed and not settings.dry_run:
             raise MfrlError(f"preflight failed ({', '.join(failed)}): not flying")

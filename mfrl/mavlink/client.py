@@ -181,6 +181,7 @@ class VehicleClient:
         self.flew = False  # we armed it or sent it motion commands
         self.closed = False
         self._noted: set[str] = set()
+        self.commands_sent = self.commands_retried = 0  # COMMAND_LONGs, and repeats of one
         self.users = 0
         self._thread = threading.Thread(
             target=self._run, name=f"mavlink {self.address}", daemon=True
@@ -546,6 +547,8 @@ class VehicleClient:
             with self._cond:
                 seen = len(self._acks)
             sent_at = time.monotonic()
+            self.commands_sent += 1
+            self.commands_retried += attempt > 0
             self.send_command(command, *params, confirmation=min(attempt, 255))
             ack = None
 

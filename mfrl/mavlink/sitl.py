@@ -43,6 +43,7 @@ from __future__ import annotations
 import contextlib
 import json
 import math
+import random
 import threading
 import time
 from dataclasses import dataclass, field
@@ -63,8 +64,19 @@ __all__ = ["DEFAULT_PARAMS", "SitlOptions", "SitlVehicle"]
 #: Where the SITL vehicle is on Earth (ArduPilot's default SITL location, CMAC).
 HOME_LAT, HOME_LON, HOME_AMSL = -35.363261, 149.165230, 584.0
 EARTH_RADIUS = 6_378_137.0
-#: Seconds after boot until the EKF reports a position.
+#: Seconds after boot until the EKF reports a position (``SitlOptions.boot_time`` = 0).
 EKF_READY_AFTER = 2.0
+#: Cold start as the real SITLs were measured (docs/flying.md), simulated s after boot until
+#: the estimator has a position and pre-arm checks pass: ArduPilot Copter SITL waits for its GPS
+#: origin; PX4 SIH arms and accepts a take-off earlier (:data:`PX4_ARMABLE_AFTER` of it) but
+#: does not climb before it.
+BOOT_TIME = {"ardupilot": 30.0, "px4": 20.0}
+PX4_ARMABLE_AFTER = 0.25
+#: Hover wander holding a position (m, about two standard deviations; correlation time s).
+WANDER = {"ardupilot": 0.05, "px4": 0.2}
+WANDER_TAU = 1.5
+#: ArduPilot repeats a failing pre-arm check this often (s) while disarmed.
+PREARM_EVERY = 30.0
 DISARM_DELAY = 10.0  # s armed on the ground without a take-off
 LAND_SPEED = 0.5  # m/s
 VELOCITY_TIMEOUT = 3.0  # ArduPilot: a velocity target stops after this
@@ -115,6 +127,7 @@ DEFAULT_INTERVALS = {
     "ATTITUDE": 0.25,
     "DISTANCE_SENSOR": 0.25,
     "EKF_STATUS_REPORT": 1.0,
+    "ESTIMATOR_STATUS": 1.0,
 }
 _SENSORS = 1 | 2 | 4 | 8 | 32 | 256  # gyro, accel, mag, baro, GPS, laser (rangefinder)
 
@@ -137,6 +150,8 @@ class SitlOptions:
     system_id: int = 1
     event_log: Path | None = None
     signing_key: bytes | None = None  # MAVLink 2 signing (unsigned packets are then dropped)
+    boot_time: float | None = None  # s until ready to fly; None: the autopilot's (BOOT_TIME)
+    wander: float | None = None  # m of hover wander; None: the autopilot's (WANDER)
 
 
 class SitlVehicle:
@@ -187,6 +202,16 @@ class SitlVehicle:
         }
         if self.ap is not ARDUPILOT:
             self.intervals.pop(mavlink.MAVLINK_MSG_ID_EKF_STATUS_REPORT)
+        else:
+            self.intervals.pop(mavlink.MAVLINK_MSG_ID_ESTIMATOR_STATUS)
+        self.boot_time = float(BOOT_TIME[o.autopilot] if o.boot_time is None else o.boot_time)
+        self.wander = float(WANDER[o.autopilot] if o.wander is None else o.wander)
+        if self.boot_time < 0 or self.wander < 0:
+            raise ValueError("boot_time and wander must be >= 0")
+        self._rng = random.Random(o.seed)
+        self._offset = [0.0, 0.0, 0.0]  # the wander's current offset of the held position, m
+        self._prearm_said = -math.inf
+        self._stuck_takeoff = False  # PX4: a take-off accepted before the estimator was ready
         self._next: dict[int, float] = {}
         self._next_hb = 0.0
         address = parse_address(o.connect)
@@ -302,13 +327,21 @@ class SitlVehicle:
             self.time += self.dt  # at rest on the ground: no need to integrate
         else:
             self._guide()
-            motors = ctrl.update(quad) if self.armed and not self.landed_idle else (0.0,) * 4
+            motors = (0.0,) * 4
+            if self.armed and not self.landed_idle:
+                self._wander_step()
+                held = ctrl.position_setpoint
+                if ctrl.mode == "position" and not self.landed and not self.taking_off:
+                    ctrl._pos_sp = tuple(v + o for v, o in zip(held, self._offset, strict=True))
+                motors = ctrl.update(quad)
+                ctrl._pos_sp = held
             quad.step(motors, ctrl.substeps)
             self.time = self.time + self.dt
             if quad.crashed() and not self.crashed:
                 self._crash()
         self._landing_detector()
         self._failsafes()
+        self._prearm_text()
         if self.armed:
             self.battery = max(0.0, self.battery - self.dt * 0.02)
 
@@ -372,7 +405,7 @@ class SitlVehicle:
             if self.altitude > 0.1:
                 self.landed = False
         if self.armed and self.landed_idle and self.time - self._idle_since > DISARM_DELAY:
-            self._disarm("auto-disarm: no take-off")
+            self._disarm("auto preflight disarming" if self.ap is PX4 else "auto-disarm")
 
     def _crash(self) -> None:
         self.crashed = True
@@ -389,8 +422,11 @@ class SitlVehicle:
         if self.ap is PX4 and self.mode == "guided":
             recent = [t for t in self._sp_times if self.time - t <= self.params["COM_OF_LOSS_T"]]
             if not recent:
-                self.statustext(4, "Offboard lost: switching to Hold")
-                self._set_mode("hold")
+                # COM_OBL_RC_ACT: 3 return, 5 hold; position/altitude/stabilised (0-2) need RC,
+                # so without one PX4 lands, as for 4
+                act = {3: "rtl", 5: "hold"}.get(int(self.params["COM_OBL_RC_ACT"]), "land")
+                self.statustext(4, f"Failsafe activated: offboard lost, {act.upper()}")
+                self._set_mode(act)
         if not enable or self._gcs_last is None or not self.armed or self.landed:
             return
         lost = self.time - self._gcs_last > limit
@@ -432,6 +468,7 @@ class SitlVehicle:
             return
         self.armed = False
         self.taking_off = False
+        self._stuck_takeoff = False
         self.event("disarmed", why=why)
         self.statustext(6, f"Disarming motors ({why})")
 
@@ -545,7 +582,30 @@ class SitlVehicle:
         return mavlink.MAV_RESULT_UNSUPPORTED
 
     def _ekf_ready(self) -> bool:
-        return self.time >= EKF_READY_AFTER
+        return self.time >= (self.boot_time or EKF_READY_AFTER)
+
+    def _armable(self) -> bool:
+        """PX4 arms before its estimator is ready (a take-off then does not climb)."""
+        if self.ap is PX4:
+            return self.time >= max(EKF_READY_AFTER, PX4_ARMABLE_AFTER * self.boot_time)
+        return self._ekf_ready()
+
+    def _prearm_text(self) -> None:
+        """ArduPilot: say the failing pre-arm check now and then while not ready."""
+        due = self.time - self._prearm_said >= PREARM_EVERY and self.time >= 1.0
+        if self.ap is ARDUPILOT and not self.armed and not self._ekf_ready() and due:
+            self._prearm_said = self.time
+            self.statustext(4, "PreArm: EKF3 waiting for GPS config data")
+
+    def _wander_step(self) -> None:
+        """Advance the hover wander (an Ornstein-Uhlenbeck offset of the held position)."""
+        if not self.wander:
+            return
+        a = math.exp(-self.dt / WANDER_TAU)
+        sigma = 0.5 * self.wander * math.sqrt(1.0 - a * a)
+        for i in range(3):
+            scale = 0.3 if i == 2 else 1.0  # less in height
+            self._offset[i] = a * self._offset[i] + scale * sigma * self._rng.gauss(0.0, 1.0)
 
     def _try_arm(self) -> bool:
         if self.armed:
@@ -554,7 +614,7 @@ class SitlVehicle:
         why = None
         if self.crashed:
             why = "PreArm: vehicle crashed; restart mfrl sitl"
-        elif not self._ekf_ready():
+        elif not self._armable():
             why = "PreArm: EKF not ready (waiting for position)"
         elif self.mode not in armable:
             why = f"Arm: Mode {self.mode.upper()} not armable"
@@ -581,6 +641,11 @@ class SitlVehicle:
         if not (math.isfinite(alt) and alt > 0.2):
             self.statustext(3, f"Takeoff: bad altitude {alt:.1f} m")
             return False
+        if self.ap is PX4 and not self._ekf_ready():
+            # PX4 accepts it, stays "ready for takeoff" and disarms after COM_DISARM_PRFLT
+            self._stuck_takeoff = True
+            self.event("takeoff_stuck", altitude=alt)
+            return True
         self._target_alt = float(alt)
         self.taking_off = True
         x, y, _ = self.quad.position.tolist()
@@ -694,6 +759,8 @@ class SitlVehicle:
         if self.armed:
             base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
         status = mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY
+        if not self.armed and not self._armable():
+            status = mavlink.MAV_STATE_BOOT if self.ap is ARDUPILOT else mavlink.MAV_STATE_STANDBY
         if self.crashed:
             status = mavlink.MAV_STATE_CRITICAL
         return self.conn.mav.heartbeat_encode(
@@ -768,6 +835,11 @@ class SitlVehicle:
         if msg_id == mavlink.MAVLINK_MSG_ID_EKF_STATUS_REPORT:
             flags = 1 | 2 | 4 | 8 | 16 | 32 | 256 | 512 if self._ekf_ready() else 0
             return mav.ekf_status_report_encode(flags, 0.1, 0.1, 0.1, 0.1, 0.0)
+        if msg_id == mavlink.MAVLINK_MSG_ID_ESTIMATOR_STATUS:
+            flags = 1 | 2 | 4 | 8 | 16 | 32 | 256 | 512 if self._ekf_ready() else 1 | 128
+            return mav.estimator_status_encode(
+                self._boot_ms() * 1000, flags, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.0, 0.0
+            )
         if msg_id == mavlink.MAVLINK_MSG_ID_HOME_POSITION:
             n0, e0 = self.anchor.anchor_ned
             return mav.home_position_encode(

@@ -171,6 +171,7 @@ class MavlinkRung(Rung):
         self._dead: Exception | None = None
         self._dry_started = False
         self._override = False  # someone else took the vehicle out of guided flight
+        self._step_mark: tuple[float, int] | None = None  # vehicle time, retries at step start
         self._seen_blocked: set[tuple[int, int]] = set()  # cells the rangefinders saw blocked
         self.client: VehicleClient | None = None
         self.client = self._connect()
@@ -214,6 +215,7 @@ class MavlinkRung(Rung):
         try:
             if self.dry_run:
                 return self._dry_step(action)
+            self._step_mark = (client.now(), client.commands_retried)
             self._ensure_flying(client)
             if self._pending is not None:
                 self._reposition(client, self._pending)
@@ -454,6 +456,7 @@ class MavlinkRung(Rung):
         return self._observe(client)
 
     def _move(self, client: VehicleClient, action: int) -> Transition:
+        t0, retried0 = self._step_mark or (client.now(), client.commands_retried)
         state = self._settle(client)
         cell = self.grid.cell_of(state)
         centre = self.grid.centre(cell)
@@ -472,7 +475,12 @@ class MavlinkRung(Rung):
                     blocked_by = "safety"
                     self._fly(client, centre)
         next_state = self._observe(client)
-        return self._transition(client, state, action, next_state, blocked_by, timeout)
+        tr = self._transition(client, state, action, next_state, blocked_by, timeout)
+        if blocked_by is None:  # how far from the target cell's centre the move ended, m
+            tr.info["arrival_error"] = round(float(np.linalg.norm(next_state - target)), 3)
+        tr.info["move_s"] = round(client.now() - t0, 3)  # vehicle s, settling included
+        tr.info["commands_retried"] = client.commands_retried - retried0
+        return tr
 
     def _transition(
         self,

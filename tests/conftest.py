@@ -14,5 +14,5 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
         "MFRL_PX4_BIN / MFRL_ARDUPILOT_BIN set (docs/flying.md)"
     )
     for item in items:
-        if "autopilot" in item.keywords:
+        if item.get_closest_marker("autopilot") is not None:
             item.add_marker(skip)

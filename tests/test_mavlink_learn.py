@@ -48,6 +48,8 @@ def test_gp_mfrl_learns_on_the_vehicle_and_its_policy_reaches_the_goal(tmp_path)
     assert summary["converged"]
     assert summary["samples_per_rung"][2] >= 10  # the agent climbed to the vehicle and learned
     assert summary["eval"]["success_rate"] == 1.0  # greedy policy flown on the vehicle
+    assert summary["eval"]["rung"] == "mavlink" and summary["eval"]["episodes"] == 2
+    assert summary["eval_simulated"]["rung"] == "mujoco"  # eval.episodes roll-outs, simulated
     top = [s for s in samples if s.rung == "mavlink"]
     assert any(s.done and s.reward == 50.0 for s in top)  # reached the goal in flight
     assert all(not s.info["dry_run"] and not s.info["crashed"] for s in top)

@@ -99,17 +99,29 @@ class LossyRelay:
     def serve(self) -> None:
         """Forward until :meth:`stop`."""
         while not self._stop.is_set():
-            now = time.monotonic()
-            while self._queue and self._queue[0][0] <= now:
-                _, sock, data, to = self._queue.popleft()
-                sock.sendto(data, to)
-            wait = 0.05 if not self._queue else max(0.0, min(0.05, self._queue[0][0] - now))
-            ready, _, _ = select.select([self.vsock, self.gsock], [], [], wait)
+            self.pump(0.05)
+
+    def pump(self, timeout: float) -> int:
+        """Forward what has arrived (waiting up to ``timeout`` s for something) and what is
+        due; the number of datagrams received."""
+        now = time.monotonic()
+        while self._queue and self._queue[0][0] <= now:
+            _, sock, data, to = self._queue.popleft()
+            sock.sendto(data, to)
+        if self._queue:
+            timeout = max(0.0, min(timeout, self._queue[0][0] - now))
+        got = 0
+        while True:
+            ready, _, _ = select.select([self.vsock, self.gsock], [], [], timeout)
+            if not ready:
+                return got
+            timeout = 0.0
             for sock in ready:
                 try:
                     data, src = sock.recvfrom(65536)
                 except OSError:
                     continue
+                got += 1
                 if sock is self.vsock:  # from the vehicle
                     if self.vehicle is None or src[1] == self.vehicle[1]:
                         self.vehicle = (src[0], src[1])

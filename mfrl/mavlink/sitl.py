@@ -584,6 +584,10 @@ class SitlVehicle:
     def _ekf_ready(self) -> bool:
         return self.time >= (self.boot_time or EKF_READY_AFTER)
 
+    def _positioned(self) -> bool:
+        """A local position is reported: ArduPilot once its EKF has an origin, PX4 early."""
+        return self.time >= EKF_READY_AFTER if self.ap is PX4 else self._ekf_ready()
+
     def _armable(self) -> bool:
         """PX4 arms before its estimator is ready (a take-off then does not climb)."""
         if self.ap is PX4:
@@ -748,7 +752,7 @@ class SitlVehicle:
                 for msg in self._distance_sensors():
                     self.send(msg)
                 continue
-            if msg_id == mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED and not self._ekf_ready():
+            if msg_id == mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED and not self._positioned():
                 continue
             msg = self._message(msg_id)
             if msg is not None:

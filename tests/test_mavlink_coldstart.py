@@ -1,0 +1,142 @@
+"""What the real autopilots taught ``mfrl sitl`` and the rung: a cold start (waited for, with
+progress, before arming), a take-off accepted but never climbing, hover wander, a lossy relay,
+the recommended failsafes. Against ``mfrl sitl`` on loopback."""
+
+from __future__ import annotations
+
+import socket
+
+import numpy as np
+import pytest
+from test_mavlink_support import free_port, load_small, sitl_thread
+
+import mfrl.rungs.mavlink as rung_module
+from mfrl.config import RungConfig
+from mfrl.mavlink.client import ClientOptions, VehicleClient
+from mfrl.mavlink.errors import LinkTimeoutError, VehicleError
+from mfrl.mavlink.failsafes import recommended, set_failsafes
+from mfrl.mavlink.readiness import readiness
+from mfrl.mavlink.relay import LossyRelay
+from mfrl.rungs.base import ACTION_NAMES
+from mfrl.rungs.mavlink import MavlinkRung, prepare
+
+N, S, E, W = (ACTION_NAMES.index(a) for a in "NSEW")
+pytestmark = pytest.mark.timeout(180)
+
+
+@pytest.fixture
+def scene(tmp_path):
+    return load_small(tmp_path)
+
+
+@pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
+def test_a_cold_start_is_waited_for_with_progress_then_flown(scene, autopilot):
+    port = free_port(socket.SOCK_DGRAM)
+    said: list[str] = []
+    # booting for 150 simulated s (7.5 s at 20x): not ready, then ready
+    with sitl_thread(scene, f"udpout:127.0.0.1:{port}", autopilot=autopilot, boot_time=150) as v:
+        rc = RungConfig(connect=f"udpin:127.0.0.1:{port}", allow_arming=True, command_timeout=0.3)
+        rung = MavlinkRung(scene, rc, echo=said.append)
+        try:
+            early = readiness(rung.client)
+            tr = rung.step(N)
+            assert v.time >= 150  # it armed only once the vehicle was ready
+        finally:
+            rung.close()
+    assert not early.ready and early.reasons
+    if autopilot == "ardupilot":  # no LOCAL_POSITION_NED until the EKF has its origin
+        assert any(line.startswith("waiting for a position estimate") for line in said), said
+    assert rung.grid.cell_of(tr.next_state) == (rung.grid.cell_of((-2.0, -1.0)))
+    assert not tr.info["timeout"]  # the hover wander is within the autopilot's arrival radius
+
+
+def test_not_ready_in_time_is_one_line_saying_what(scene):
+    port = free_port(socket.SOCK_DGRAM)
+    with sitl_thread(scene, f"udpout:127.0.0.1:{port}", autopilot="ardupilot", boot_time=1e6):
+        rc = RungConfig(connect=f"udpin:127.0.0.1:{port}", ready_timeout=1.0)
+        with pytest.raises(LinkTimeoutError, match=r"no valid local position.*EKF") as err:
+            MavlinkRung(scene, rc, echo=lambda _: None)
+    assert "\n" not in str(err.value)
+
+
+def test_a_take_off_accepted_but_not_climbing_is_retried_once_then_disarmed(scene, monkeypatch):
+    # as PX4 does when asked before its estimator converged; the readiness wait is skipped here
+    port = free_port(socket.SOCK_DGRAM)
+    with sitl_thread(scene, f"udpout:127.0.0.1:{port}", autopilot="px4", boot_time=400) as v:
+        monkeypatch.setattr(  # arms 100 s after boot, ready only after 400 s
+            rung_module, "wait_ready", lambda client, *a, **k: client.wait(v._armable, 60)
+        )
+        rc = RungConfig(connect=f"udpin:127.0.0.1:{port}", allow_arming=True, command_timeout=0.3)
+        rung = MavlinkRung(scene, rc, echo=lambda _: None)
+        try:
+            with pytest.raises(VehicleError, match=r"accepted the take-off.*twice.*not climb"):
+                rung.step(N)
+            assert rung.client is None  # the rung is dead, the link closed
+        finally:
+            rung.close()
+        assert not v.armed and v.landed
+
+
+def test_lossy_relay_forwards_both_ways_and_loses_its_share():
+    ground = free_port(socket.SOCK_DGRAM)
+    relay = LossyRelay(("127.0.0.1", 0), ("127.0.0.1", ground), loss=0.3, seed=3)
+    with (
+        socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as vehicle,
+        socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as learner,
+    ):
+        learner.bind(("127.0.0.1", ground))
+        learner.setblocking(False)
+        vehicle.setblocking(False)
+        try:
+            for i in range(100):  # the vehicle speaks first (as PX4 does); loopback delivers
+                vehicle.sendto(b"v%d" % i, relay.listen)  # at once, so no waiting is needed
+            relay.pump(0.0)
+            down = [learner.recvfrom(100) for _ in range(relay.counts.down)]
+            src = down[0][1]
+            for i in range(100):
+                learner.sendto(b"g%d" % i, src)
+            relay.pump(0.0)
+            up = [vehicle.recv(100) for _ in range(relay.counts.up)]
+        finally:
+            relay.stop()
+    c = relay.counts
+    assert c.down + c.down_lost == 100 and c.up + c.up_lost == 100
+    assert 10 < c.down_lost < 50 and 10 < c.up_lost < 50
+    assert all(d.startswith(b"v") for d, _ in down) and all(u.startswith(b"g") for u in up)
+
+
+def test_take_off_and_moves_through_the_relay_with_20_percent_loss(scene):
+    vehicle_side, ground = free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_DGRAM)
+    relay = LossyRelay(("127.0.0.1", vehicle_side), ("127.0.0.1", ground), loss=0.2, seed=2)
+    with relay, sitl_thread(scene, f"udpout:127.0.0.1:{vehicle_side}", autopilot="px4"):
+        rc = RungConfig(
+            connect=f"udpin:127.0.0.1:{ground}",
+            allow_arming=True,
+            command_timeout=0.3,
+            command_retries=10,
+        )
+        rung = MavlinkRung(scene, rc, echo=lambda _: None)
+        try:
+            cells = [rung.grid.cell_of(rung.step(a).next_state) for a in (N, E)]
+        finally:
+            rung.close()
+    assert cells == [rung.grid.cell_of((-2.0, -1.0)), rung.grid.cell_of((-1.0, -1.0))]
+    assert relay.counts.up_lost > 0 and relay.counts.down_lost > 0
+
+
+@pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
+def test_set_failsafes_writes_the_recommended_values_and_reads_them_back(scene, autopilot):
+    if not hasattr(VehicleClient, "set_param"):
+        pytest.skip("needs typed parameter writes (VehicleClient.set_param)")
+    port = free_port(socket.SOCK_DGRAM)
+    with sitl_thread(scene, f"udpout:127.0.0.1:{port}", autopilot=autopilot, boot_time=0) as v:
+        client = VehicleClient(f"udpin:127.0.0.1:{port}", ClientOptions(command_timeout=0.5))
+        try:
+            prepare(client, 10.0)
+            lines = set_failsafes(client)
+        finally:
+            client.close()
+        recs = recommended(client.autopilot.name)
+        assert len(lines) == len(recs)
+        for rec in recs:
+            assert np.isclose(v.params[rec.name], rec.value)

@@ -74,6 +74,12 @@ def _params(values: tuple[str, ...]) -> dict[str, float]:
     type=click.Path(path_type=Path),
     help="MAVLink 2 signing key: 64 hex digits or a passphrase.",
 )
+@click.option(
+    "--boot-time",
+    type=float,
+    help="Simulated s until ready to fly (default: as the real autopilot was measured).",
+)
+@click.option("--wander", type=float, help="Hover wander, m (default: the real autopilot's).")
 def sitl(
     connect,
     scene,
@@ -92,6 +98,8 @@ def sitl(
     event_log,
     duration,
     signing_key_file,
+    boot_time,
+    wander,
 ) -> None:
     """A MAVLink multicopter on the MuJoCo physics, for rehearsing `mfrl fly`.
 
@@ -136,6 +144,8 @@ def sitl(
         params=_params(params),
         event_log=event_log,
         signing_key=load_signing_key(signing_key_file) if signing_key_file else None,
+        boot_time=boot_time,
+        wander=wander,
     )
     try:
         vehicle = SitlVehicle(sc, opts)

@@ -4,19 +4,22 @@ the recommended failsafes. Against ``mfrl sitl`` on loopback."""
 
 from __future__ import annotations
 
+import math
 import socket
 
 import numpy as np
 import pytest
-from test_mavlink_support import free_port, load_small, sitl_thread
+from test_mavlink_support import WireTap, free_port, load_small, sitl_thread
 
 import mfrl.rungs.mavlink as rung_module
 from mfrl.config import RungConfig
 from mfrl.mavlink.client import ClientOptions, VehicleClient
 from mfrl.mavlink.errors import LinkTimeoutError, VehicleError
 from mfrl.mavlink.failsafes import recommended, set_failsafes
+from mfrl.mavlink.protocol import mavlink
 from mfrl.mavlink.readiness import readiness
 from mfrl.mavlink.relay import LossyRelay
+from mfrl.mavlink.sitl import HOME_AMSL
 from mfrl.rungs.base import ACTION_NAMES
 from mfrl.rungs.mavlink import MavlinkRung, prepare
 
@@ -140,3 +143,24 @@ def test_set_failsafes_writes_the_recommended_values_and_reads_them_back(scene, 
         assert len(lines) == len(recs)
         for rec in recs:
             assert np.isclose(v.params[rec.name], rec.value)
+
+
+def test_px4_take_off_is_sent_here_as_nan_not_at_zero_zero_where_px4_does_not_climb(scene):
+    port = free_port(socket.SOCK_DGRAM)
+    with sitl_thread(scene, f"udpout:127.0.0.1:{port}", autopilot="px4", boot_time=0) as v:
+        opts = ClientOptions(allow_arming=True, command_timeout=0.3)
+        client = VehicleClient(f"udpin:127.0.0.1:{port}", opts)
+        tap = WireTap(client.conn)
+        try:
+            prepare(client, 10.0)
+            client.arm()
+            amsl = HOME_AMSL + 1.0
+            client.send_command(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, 0, 0, amsl)
+            assert client.wait(lambda: v._stuck_takeoff, 10.0)  # accepted, "ready for takeoff"
+            assert v.landed and not v.taking_off
+            client.takeoff(1.0, HOME_AMSL)  # ours: latitude and longitude NaN, "here"
+            assert client.wait(lambda: v.altitude > 0.5, 20.0)
+        finally:
+            client.close()
+    ours = [m for _, m in tap.of_type("COMMAND_LONG") if m.command == 22][-1]
+    assert math.isnan(ours.param5) and math.isnan(ours.param6)

@@ -543,7 +543,7 @@ class SitlVehicle:
             self.statustext(3, "Disarm: vehicle is flying")
             return failed
         if cmd == mavlink.MAV_CMD_NAV_TAKEOFF:
-            return ok if self._takeoff(p[6]) else failed
+            return ok if self._takeoff(p[6], p[4], p[5]) else failed
         if cmd == mavlink.MAV_CMD_NAV_LAND:
             self._set_mode("land")
             return ok
@@ -630,7 +630,7 @@ class SitlVehicle:
         self._arm()
         return True
 
-    def _takeoff(self, alt_param: float) -> bool:
+    def _takeoff(self, alt_param: float, lat: float = math.nan, lon: float = math.nan) -> bool:
         if not self.armed or not self.landed or self.taking_off:
             self.statustext(3, "Takeoff: not armed on the ground")
             return False
@@ -645,10 +645,12 @@ class SitlVehicle:
         if not (math.isfinite(alt) and alt > 0.2):
             self.statustext(3, f"Takeoff: bad altitude {alt:.1f} m")
             return False
-        if self.ap is PX4 and not self._ekf_ready():
-            # PX4 accepts it, stays "ready for takeoff" and disarms after COM_DISARM_PRFLT
+        far = math.isfinite(lat) and math.isfinite(lon) and self._distance_to(lat, lon) > 100 * alt
+        if self.ap is PX4 and (far or not self._ekf_ready()):
+            # PX4 accepts it, stays "ready for takeoff" and disarms after COM_DISARM_PRFLT: a
+            # target far away (0, 0 is on the equator) asks for a climb of almost nothing
             self._stuck_takeoff = True
-            self.event("takeoff_stuck", altitude=alt)
+            self.event("takeoff_stuck", altitude=alt, far=far)
             return True
         self._target_alt = float(alt)
         self.taking_off = True
@@ -659,6 +661,12 @@ class SitlVehicle:
             self._set_mode("takeoff")
         self.event("takeoff", altitude=alt)
         return True
+
+    def _distance_to(self, lat: float, lon: float) -> float:
+        """Horizontal distance from home to a latitude and longitude (deg), m."""
+        dn = math.radians(lat - HOME_LAT) * EARTH_RADIUS
+        de = math.radians(lon - HOME_LON) * EARTH_RADIUS * math.cos(math.radians(HOME_LAT))
+        return math.hypot(dn, de)
 
     def _setpoint(self, m: Any) -> None:
         self.setpoints_received += 1

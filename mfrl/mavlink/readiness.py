@@ -7,9 +7,10 @@ does not climb while its estimator is still converging. :func:`readiness` reads 
 about itself:
 
 * **PX4:** ``HEARTBEAT.system_status`` (``BOOT``, ``CALIBRATING`` and ``UNINIT`` are not ready),
-  ``SYS_STATUS`` (the pre-arm check health bit, and each present and enabled sensor's health),
-  ``ESTIMATOR_STATUS`` flags (attitude, velocity, position, altitude; not in constant-position
-  mode, no GPS glitch, no accelerometer error);
+  ``SYS_STATUS`` (the pre-arm check health bit, which PX4 sets in ``health`` only, and each
+  present and enabled sensor's health), ``ESTIMATOR_STATUS`` flags (attitude, velocity, position,
+  altitude; no GPS glitch, no accelerometer error; its constant-position flag is set whenever
+  the vehicle is at rest, so it does not count);
 * **ArduPilot:** ``EKF_STATUS_REPORT`` flags (the same, and not uninitialised), the ``SYS_STATUS``
   pre-arm bit and its latest ``PreArm:`` ``STATUSTEXT`` (sent every 30 s while a check fails).
 
@@ -64,12 +65,12 @@ class Readiness:
         return "ready" if self.ready else "; ".join(self.reasons)
 
 
-def _estimator(flags: int, bad: dict[int, str], name: str) -> list[str]:
+def _estimator(flags: int, bad: dict[int, str], name: str, at_rest_const: bool) -> list[str]:
     out = []
     missing = [what for bit, what in NEEDED_FLAGS.items() if not flags & bit]
     if missing:
         out.append(f"{name} without {', '.join(missing)}")
-    if flags & CONST_POS_MODE:
+    if flags & CONST_POS_MODE and not at_rest_const:
         out.append(f"{name} in constant-position mode (no position aiding yet)")
     out += [f"{name}: {what}" for bit, what in bad.items() if flags & bit]
     return out
@@ -105,15 +106,17 @@ def readiness(client, since: float = 0.0) -> Readiness:
     est = client.messages.get("ESTIMATOR_STATUS" if px4 else "EKF_STATUS_REPORT")
     if est is not None:
         bad = PX4_BAD_FLAGS if px4 else ARDUPILOT_BAD_FLAGS
-        reasons += _estimator(int(est.flags), bad, "estimator" if px4 else "EKF")
+        # PX4 also sets CONST_POS_MODE whenever the vehicle is at rest (ekf_helper.cpp)
+        reasons += _estimator(int(est.flags), bad, "estimator" if px4 else "EKF", px4)
     elif not px4:
         reasons.append("no EKF_STATUS_REPORT yet")
     st = client.messages.get("SYS_STATUS")
     if st is not None:
         prearm = mavlink.MAV_SYS_STATUS_PREARM_CHECK
-        if st.onboard_control_sensors_present & prearm and not (
-            st.onboard_control_sensors_health & prearm
-        ):
+        # PX4 reports the pre-arm bit in health only (not in present)
+        reported = (st.onboard_control_sensors_present | st.onboard_control_sensors_enabled)
+        reported &= prearm
+        if (reported or px4) and not st.onboard_control_sensors_health & prearm:
             sensors = _sensors(st)
             said = [
                 text

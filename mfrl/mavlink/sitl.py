@@ -73,7 +73,7 @@ EKF_READY_AFTER = 2.0
 BOOT_TIME = {"ardupilot": 30.0, "px4": 20.0}
 PX4_ARMABLE_AFTER = 0.25
 #: Hover wander holding a position (m, about two standard deviations; correlation time s).
-WANDER = {"ardupilot": 0.05, "px4": 0.2}
+WANDER = {"ardupilot": 0.05, "px4": 0.3}
 WANDER_TAU = 1.5
 #: ArduPilot repeats a failing pre-arm check this often (s) while disarmed.
 PREARM_EVERY = 30.0

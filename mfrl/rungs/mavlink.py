@@ -301,6 +301,9 @@ class MavlinkRung(Rung):
                 f"{self.fence}; carry it to the take-off point"
             )
         if not client.armed:
+            if ap.name == "PX4" and client.in_mode("guided"):
+                # PX4 stays in OFFBOARD after a landing, where it cannot arm without a stream
+                client.set_mode("hold")
             wait_ready(client, self.settings.ready_timeout, self._echo)
         ground = client.local_position().z  # the ground estimate (NED down) before take-off
         if ap.name == "ArduPilot":
@@ -451,7 +454,9 @@ class MavlinkRung(Rung):
     def _settle(self, client: VehicleClient) -> np.ndarray:
         here = self._observe(client)
         centre = self.grid.snap(here)
-        if np.linalg.norm(here - centre) > SETTLE_FRACTION * self.grid.cell_size:
+        # not for hover wander the move's arrival allowed (PX4 SIH wanders a third of a metre)
+        limit = max(SETTLE_FRACTION * self.grid.cell_size, self.arrival(client)[0] + 0.05)
+        if np.linalg.norm(here - centre) > limit:
             self._fly(client, centre)
         return self._observe(client)
 
@@ -768,11 +773,15 @@ def _position_ok(client: VehicleClient) -> bool:
 
 
 def home_amsl(client: VehicleClient) -> float:
-    """The take-off point's altitude above mean sea level (m), for PX4's NAV_TAKEOFF."""
+    """The take-off point's altitude above mean sea level (m), for PX4's NAV_TAKEOFF: where the
+    vehicle stands now (``GLOBAL_POSITION_INT``), else ``HOME_POSITION``. PX4's home can lie a
+    metre off the ground it stands on after a flight (its altitude estimate drifts), and a
+    take-off below the current altitude does not climb ("Already higher than takeoff
+    altitude")."""
+    gp = client.messages.get("GLOBAL_POSITION_INT")
+    if gp is not None:
+        return gp.alt / 1000.0
     home = client.request_message(mavlink.MAVLINK_MSG_ID_HOME_POSITION, "HOME_POSITION")
     if home is not None:
         return home.altitude / 1000.0
-    gp = client.messages.get("GLOBAL_POSITION_INT")
-    if gp is not None:
-        return (gp.alt - gp.relative_alt) / 1000.0
-    raise VehicleError(f"{client.peer} reports no home altitude (HOME_POSITION) for the take-off")
+    raise VehicleError(f"{client.peer} reports no altitude (GLOBAL_POSITION_INT) for the take-off")

@@ -7,8 +7,9 @@ the current position setpoint at ``setpoint_rate`` Hz, both periods in vehicle t
 :mod:`mfrl.mavlink.clock`). Every setpoint passes the :class:`~mfrl.mavlink.safety.SafetyGate`
 first, in the only code that sends ``SET_POSITION_TARGET_LOCAL_NED``.
 
-Link loss: no vehicle heartbeat for ``link_loss_timeout`` wall seconds. The I/O thread then stops
-the setpoint stream at once (it keeps sending heartbeats, so the autopilot sees us come back)
+Link loss: nothing from the vehicle for ``link_loss_timeout`` wall seconds (any message counts:
+at 20 % loss, three 1 Hz heartbeats in a row go missing every few minutes). The I/O thread then
+stops the setpoint stream at once (it keeps sending heartbeats, so the autopilot sees us come back)
 and, when a vehicle heartbeat arrives again, commands the failsafe mode (``land`` or ``hold``)
 until the heartbeat shows it. Waits on the main thread raise
 :class:`~mfrl.mavlink.errors.LinkLostError` when the link is lost.
@@ -161,6 +162,7 @@ class VehicleClient:
         self.component = 1
         self.heartbeat: Any = None
         self.heartbeat_wall = 0.0
+        self.heard_wall = 0.0  # the last message of any kind from the vehicle
         self.autopilot: Autopilot | None = None
         self.messages: dict[str, Any] = {}
         self.ranges: dict[int, Range] = {}
@@ -261,6 +263,8 @@ class VehicleClient:
             return
         src = m.get_srcSystem()
         with self._cond:
+            if src == self.system and self.heartbeat is not None:
+                self.heard_wall = time.monotonic()  # any message shows the link is up
             if mtype == "HEARTBEAT":
                 if m.type in _NOT_VEHICLES or m.autopilot == mavlink.MAV_AUTOPILOT_INVALID:
                     return
@@ -358,7 +362,8 @@ class VehicleClient:
         if self.link_lost or self.heartbeat is None:
             return
         now = time.monotonic()
-        if now - self.heartbeat_wall > self.opt.link_loss_timeout:
+        last = max(self.heartbeat_wall, self.heard_wall)
+        if now - last > self.opt.link_loss_timeout:
             self.link_lost = True
             self.lost_at = now
             self._streaming = False
@@ -368,7 +373,7 @@ class VehicleClient:
             log.error(
                 "link to %s lost: no heartbeat for %.1f s; setpoints stopped",
                 self.peer,
-                now - self.heartbeat_wall,
+                now - last,
             )
             self._cond.notify_all()
 

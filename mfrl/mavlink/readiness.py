@@ -114,7 +114,7 @@ def readiness(client, since: float = 0.0) -> Readiness:
     if st is not None:
         prearm = mavlink.MAV_SYS_STATUS_PREARM_CHECK
         # PX4 reports the pre-arm bit in health only (not in present)
-        reported = (st.onboard_control_sensors_present | st.onboard_control_sensors_enabled)
+        reported = st.onboard_control_sensors_present | st.onboard_control_sensors_enabled
         reported &= prearm
         if (reported or px4) and not st.onboard_control_sensors_health & prearm:
             sensors = _sensors(st)

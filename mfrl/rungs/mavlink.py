@@ -87,8 +87,10 @@ ARRIVAL_FRACTION = 0.1
 #: ... when slower than this (m/s).
 ARRIVAL_SPEED = 0.25
 #: Per autopilot: (arrival distance, m; arrival speed, m/s) that fit its measured hover wander
-#: holding a position setpoint (docs/flying.md): PX4 SIH wanders about +-0.2 m at 0.1-0.4 m/s.
-ARRIVAL = {"ArduPilot": (0.15, 0.3), "PX4": (0.35, 0.5)}
+#: holding a position setpoint (docs/flying.md): PX4 SIH wandered up to 1 m at up to 0.9 m/s here.
+ARRIVAL = {"ArduPilot": (0.15, 0.3), "PX4": (0.45, 0.8)}
+#: ... but never more than this fraction of a cell (the move must end in its target cell).
+ARRIVAL_MAX_FRACTION = 0.45
 #: A take-off has started climbing once this far above the ground estimate at arming (m, at
 #: most this fraction of the flight altitude) ...
 CLIMB_RISE, CLIMB_FRACTION = 0.25, 0.25
@@ -445,7 +447,8 @@ class MavlinkRung(Rung):
         autopilot's (:data:`ARRIVAL`), at least :data:`ARRIVAL_FRACTION` of a cell."""
         s, ap = self.settings, client.autopilot
         tol, speed = ARRIVAL.get(ap.name if ap else "", (0.0, ARRIVAL_SPEED))
-        tol = max(tol, ARRIVAL_FRACTION * self.grid.cell_size)
+        c = self.grid.cell_size
+        tol = min(max(tol, ARRIVAL_FRACTION * c), ARRIVAL_MAX_FRACTION * c)
         return (
             s.arrival_tolerance if s.arrival_tolerance is not None else tol,
             s.arrival_speed if s.arrival_speed is not None else speed,
@@ -454,7 +457,7 @@ class MavlinkRung(Rung):
     def _settle(self, client: VehicleClient) -> np.ndarray:
         here = self._observe(client)
         centre = self.grid.snap(here)
-        # not for hover wander the move's arrival allowed (PX4 SIH wanders a third of a metre)
+        # not for hover wander within the arrival radius (PX4 SIH wanders up to a metre)
         limit = max(SETTLE_FRACTION * self.grid.cell_size, self.arrival(client)[0] + 0.05)
         if np.linalg.norm(here - centre) > limit:
             self._fly(client, centre)

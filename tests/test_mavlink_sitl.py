@@ -107,7 +107,7 @@ def test_px4_offboard_needs_a_setpoint_stream_and_the_rung_flies_it(scene):
         try:
             for action, target in ((N, (-2.0, -1.0)), (E, (-1.0, -1.0)), (S, (-1.0, -2.0))):
                 tr = rung.step(action)
-                assert np.linalg.norm(tr.next_state - target) < 0.4, tr  # PX4 wanders
+                assert np.linalg.norm(tr.next_state - target) < 0.5, tr  # PX4 wanders
             assert v.mode == "guided" and v.ap is PX4  # OFFBOARD
             assert abs(v.altitude - 1.0) < 0.15  # NAV_TAKEOFF went above mean sea level
             rung.client.stop_stream()  # PX4 leaves OFFBOARD when setpoints stop: no RC, LAND

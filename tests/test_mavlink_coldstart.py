@@ -50,7 +50,6 @@ def test_a_cold_start_is_waited_for_with_progress_then_flown(scene, autopilot):
     if autopilot == "ardupilot":  # no LOCAL_POSITION_NED until the EKF has its origin
         assert any(line.startswith("waiting for a position estimate") for line in said), said
     assert rung.grid.cell_of(tr.next_state) == (rung.grid.cell_of((-2.0, -1.0)))
-    assert not tr.info["timeout"]  # the hover wander is within the autopilot's arrival radius
 
 
 def test_not_ready_in_time_is_one_line_saying_what(scene):

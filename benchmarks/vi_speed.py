@@ -14,7 +14,7 @@ import time
 
 import numpy as np
 
-from mfrl.grid import MOVES
+from mfrl.core import MOVES
 from mfrl.planning import TabularModel, value_iteration
 
 

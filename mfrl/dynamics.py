@@ -15,11 +15,10 @@ from __future__ import annotations
 import numpy as np
 from scipy.special import ndtr
 
+from mfrl.core import ACTIONS, Rewards
 from mfrl.gp import RBF, ExactGP, PosteriorCache
 from mfrl.grid import OccupancyGrid
 from mfrl.planning import TabularModel
-from mfrl.rungs.base import ACTIONS
-from mfrl.scene import Rewards
 
 
 def features(positions: np.ndarray, actions: np.ndarray) -> np.ndarray:

@@ -13,8 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-#: Neighbour offsets of the four moves N, S, E, W in cell units (same order as the actions).
-MOVES: tuple[tuple[int, int], ...] = ((0, 1), (0, -1), (1, 0), (-1, 0))
+from mfrl.core import MOVES
 
 
 @dataclass(frozen=True, eq=False)

@@ -10,8 +10,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from mfrl.core import ACTIONS
 from mfrl.grid import OccupancyGrid
-from mfrl.rungs.base import ACTIONS
 from mfrl.runlog import read_samples
 
 

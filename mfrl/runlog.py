@@ -15,7 +15,7 @@ from typing import IO, Any
 
 import numpy as np
 
-from mfrl.rungs.base import Transition
+from mfrl.core import Transition
 
 
 @dataclass

@@ -18,6 +18,7 @@ from xml.parsers import expat
 import mujoco
 import numpy as np
 
+from mfrl.core import Rewards
 from mfrl.errors import SceneError
 from mfrl.grid import OccupancyGrid
 
@@ -42,15 +43,6 @@ TOUCH_TOL = 1e-9
 
 _LEVEL_RE = re.compile(r"level(\d+)")
 _LINE_RE = re.compile(r"line (\d+)")
-
-
-@dataclass(frozen=True)
-class Rewards:
-    """Reward dynamics of a scene: reaching the goal, each step, running into an obstacle."""
-
-    goal: float = 50.0
-    step: float = -1.0
-    collision: float = -20.0
 
 
 @dataclass(frozen=True, eq=False)

@@ -3,10 +3,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from mfrl.core import ACTIONS, Rewards
 from mfrl.dynamics import RungModel, VelocityModel, features
 from mfrl.grid import OccupancyGrid
-from mfrl.rungs.base import ACTIONS
-from mfrl.scene import Rewards
 
 GRID = OccupancyGrid.empty((-3.5, -3.5, 3.5, 3.5), 1.0)  # 7 x 7 cells, centres -3..3
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from mfrl.core import Transition
 from mfrl.gp import RBF
 from mfrl.gpq.batch_gpq import BatchGPQ, Dataset, collect_random
 from mfrl.gpq.config import GPQConfig, QLearningConfig, SensorConfig, TaskConfig, WorldConfig
@@ -12,7 +13,6 @@ from mfrl.gpq.qlearning import QLearner
 from mfrl.gpq.rung_gpq import RungGPQ
 from mfrl.gpq.sim2d import Sim2D
 from mfrl.gpq.transfer import fly
-from mfrl.rungs.base import Transition
 
 SENSOR = SensorConfig(angles_deg=[45.0, 0.0, -45.0], range_max=3.0, levels=4)
 TASK = TaskConfig(sensor=SENSOR)

@@ -16,11 +16,11 @@ from hypothesis import strategies as st
 from test_mavlink_support import WireTap, free_port, load_small, sitl_thread
 
 from mfrl.config import RungConfig
+from mfrl.core import ACTION_NAMES
 from mfrl.mavlink.errors import FenceError
 from mfrl.mavlink.frames import Anchor
 from mfrl.mavlink.protocol import MASK_POSITION, mavlink
 from mfrl.mavlink.safety import Fence, SafetyGate
-from mfrl.rungs.base import ACTION_NAMES
 from mfrl.rungs.mavlink import MavlinkRung
 
 FENCE = [-2.5, -2.5, 1.2, 1.5]  # cells x <= 1, y <= 1 of the 5 x 5 arena

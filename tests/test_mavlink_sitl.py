@@ -9,10 +9,10 @@ import pytest
 from test_mavlink_support import WireTap, free_port, load_small, sitl_thread
 
 from mfrl.config import RungConfig
+from mfrl.core import ACTION_NAMES
 from mfrl.mavlink.client import IN_AIR, ON_GROUND, ClientOptions, VehicleClient
 from mfrl.mavlink.errors import CommandRefusedError, LinkTimeoutError
 from mfrl.mavlink.protocol import MASK_POSITION, MASK_VELOCITY, PX4, mavlink
-from mfrl.rungs.base import ACTION_NAMES
 from mfrl.rungs.mavlink import MavlinkRung, prepare
 
 N, S, E, W = (ACTION_NAMES.index(a) for a in "NSEW")

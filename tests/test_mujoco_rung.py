@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from mfrl.config import SCENES_DIR, Config, RungConfig
+from mfrl.core import ACTION_NAMES
 from mfrl.ladder import Ladder, auto_dt, make_rung
-from mfrl.rungs.base import ACTION_NAMES
 from mfrl.rungs.compose import compose
 from mfrl.rungs.grid import GridRung
 from mfrl.rungs.mujoco import MujocoRung, default_dt

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from mfrl.config import SCENES_DIR, Config, RungConfig
+from mfrl.core import ACTION_NAMES
 from mfrl.errors import ConfigError
 from mfrl.ladder import Ladder
-from mfrl.rungs.base import ACTION_NAMES
 from mfrl.rungs.compose import VEHICLE_PREFIX, compose
 from mfrl.rungs.mujoco import MujocoRung, MujocoWindRung
 from mfrl.rungs.wind import FT, DrydenTurbulence, WindField, WindParams, dryden_params

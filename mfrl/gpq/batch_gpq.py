@@ -39,11 +39,11 @@ from typing import Any
 import numpy as np
 from scipy.linalg import cho_solve
 
+from mfrl.core import Transition
 from mfrl.gp import RBF, ExactGP, SparseGP
 from mfrl.gp._linalg import cholesky_jitter
 from mfrl.gpq.config import GPQConfig, SensorConfig
 from mfrl.gpq.skill import N_ACTIONS, TURN, SkillRung, normalise
-from mfrl.rungs.base import Transition
 
 __all__ = ["BatchGPQ", "Dataset", "QFunction", "collect_random"]
 

@@ -38,11 +38,11 @@ from typing import Any
 import numpy as np
 
 from mfrl.config import resolve_scene
+from mfrl.core import Transition
 from mfrl.gpq.batch_gpq import BatchGPQ, collect_random
 from mfrl.gpq.config import GPQConfig, GPQRunConfig, MFRLQConfig, SensorConfig
 from mfrl.gpq.rung_gpq import RungGPQ
 from mfrl.gpq.skill import SkillRung
-from mfrl.rungs.base import Transition
 from mfrl.scene import load_scene
 
 __all__ = ["GPQMFRL", "build_ladder", "compare", "top_only"]

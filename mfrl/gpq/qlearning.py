@@ -13,9 +13,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from mfrl.core import Transition
 from mfrl.gpq.config import QLearningConfig, SensorConfig
 from mfrl.gpq.skill import N_ACTIONS, SkillRung, normalise
-from mfrl.rungs.base import Transition
 
 __all__ = ["QLearner"]
 

@@ -14,11 +14,11 @@ from typing import Any
 
 import numpy as np
 
+from mfrl.core import Transition
 from mfrl.gp import RBF
 from mfrl.gpq.batch_gpq import BatchGPQ, Dataset, QFunction
 from mfrl.gpq.config import GPQConfig, SensorConfig
 from mfrl.gpq.skill import N_ACTIONS
-from mfrl.rungs.base import Transition
 
 __all__ = ["RungGPQ"]
 

@@ -35,13 +35,13 @@ from typing import Any
 import numpy as np
 
 from mfrl.config import resolve_scene
+from mfrl.core import Transition
 from mfrl.gpq.batch_gpq import BatchGPQ, Dataset, QFunction, collect_random
 from mfrl.gpq.config import GPQRunConfig
 from mfrl.gpq.qlearning import QLearner
 from mfrl.gpq.rung_gpq import RungGPQ
 from mfrl.gpq.sim2d import Sim2D, world_from_scene
 from mfrl.gpq.transfer import MujocoSkillRung, fly
-from mfrl.rungs.base import Transition
 from mfrl.rungs.wind import WindParams
 from mfrl.scene import Scene, load_scene
 

@@ -25,9 +25,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from mfrl.core import Transition
 from mfrl.gpq.config import TaskConfig, WorldConfig
 from mfrl.gpq.skill import TURN, SkillRung, beam_angles, discretise, reward_of
-from mfrl.rungs.base import Transition
 from mfrl.scene import Scene
 
 __all__ = [

@@ -29,8 +29,8 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
+from mfrl.core import Transition
 from mfrl.gpq.config import SensorConfig, TaskConfig
-from mfrl.rungs.base import Transition
 
 __all__ = [
     "ACTION_NAMES",

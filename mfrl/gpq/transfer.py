@@ -31,9 +31,9 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from mfrl.core import Transition
 from mfrl.gpq.config import TaskConfig
 from mfrl.gpq.skill import TURN, SkillRung, discretise, reward_of
-from mfrl.rungs.base import Transition
 from mfrl.rungs.compose import VEHICLE_PREFIX, compose
 from mfrl.rungs.mujoco import FLOOR_RETURN, RANGE_NOISE
 from mfrl.rungs.wind import WindField, WindParams

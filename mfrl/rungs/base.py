@@ -3,36 +3,21 @@
 A rung is one level of the ladder: the kinematic grid, the MuJoCo quadrotor, MuJoCo with wind,
 the real vehicle over MAVLink. Agents see a rung only through this interface. States are
 continuous positions ``(x, y)`` in metres in the scene's world frame; actions are indices into
-:data:`ACTIONS`, each a move of one cell of the rung's grid. Rungs know nothing of GPs or agents.
+:data:`mfrl.core.ACTIONS`, each a move of one cell of the rung's grid. Rungs know nothing of GPs
+or agents.
 """
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
+from mfrl.core import ACTION_NAMES, ACTIONS, N_ACTIONS, Transition
 from mfrl.scene import OccupancyGrid, Scene
 
-#: Action names, in index order.
-ACTION_NAMES: tuple[str, ...] = ("N", "S", "E", "W")
-#: Unit direction of each action in the world frame (x east, y north).
-ACTIONS: np.ndarray = np.array([[0.0, 1.0], [0.0, -1.0], [1.0, 0.0], [-1.0, 0.0]])
-ACTIONS.setflags(write=False)
-
-
-@dataclass(frozen=True)
-class Transition:
-    """One observed transition ``(s, a, s', r, done)`` and what the rung saw on the way."""
-
-    state: np.ndarray
-    action: int
-    next_state: np.ndarray
-    reward: float
-    done: bool
-    info: dict[str, Any] = field(default_factory=dict)
+# The actions and the transition are defined in mfrl.core; the rung interface speaks them.
+__all__ = ["ACTIONS", "ACTION_NAMES", "Rung", "Transition"]
 
 
 class Rung(ABC):
@@ -63,7 +48,7 @@ class Rung(ABC):
 
     @property
     def n_actions(self) -> int:
-        return len(ACTIONS)
+        return N_ACTIONS
 
     @property
     def goal_cell(self) -> int:

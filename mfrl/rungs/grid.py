@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from mfrl.rungs.base import ACTIONS, Rung, Transition
+from mfrl.core import ACTIONS, Transition
+from mfrl.rungs.base import Rung
 from mfrl.scene import Scene
 
 

@@ -51,7 +51,8 @@ from typing import Any
 import numpy as np
 
 from mfrl.config import RungConfig
-from mfrl.grid import MOVES, OccupancyGrid
+from mfrl.core import ACTIONS, MOVES, Transition
+from mfrl.grid import OccupancyGrid
 from mfrl.mavlink.client import (
     IN_AIR,
     ON_GROUND,
@@ -72,7 +73,7 @@ from mfrl.mavlink.frames import beam_world_direction, rotation_of
 from mfrl.mavlink.protocol import mavlink
 from mfrl.mavlink.safety import Carrot, SafetyGate
 from mfrl.mavlink.settings import FlightSettings, flight_settings
-from mfrl.rungs.base import ACTIONS, Rung, Transition
+from mfrl.rungs.base import Rung
 from mfrl.scene import Scene
 
 __all__ = ["ARRIVAL_FRACTION", "ARRIVAL_SPEED", "MavlinkRung"]

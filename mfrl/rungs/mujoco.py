@@ -37,8 +37,9 @@ from collections.abc import Callable
 
 import numpy as np
 
+from mfrl.core import ACTIONS, Transition
 from mfrl.grid import OccupancyGrid
-from mfrl.rungs.base import ACTIONS, Rung, Transition
+from mfrl.rungs.base import Rung
 from mfrl.rungs.compose import VEHICLE_PREFIX, compose
 from mfrl.rungs.wind import WindField, WindParams
 from mfrl.scene import Scene

@@ -96,7 +96,7 @@ def run_seed(cfg: GPQRunConfig, seed: int) -> dict:
     from mfrl.config import resolve_scene
     from mfrl.gpq.mfrl_q import compare
     from mfrl.gpq.runner import train_2d, transfer
-    from mfrl.scene import load_scene
+    from mfrl.world.scene import load_scene
 
     t0 = time.perf_counter()
     cfg = replace(cfg, seed=seed)

@@ -141,7 +141,7 @@ def rung_round(rounds: int, actions: int) -> dict:
     import tempfile
 
     from mfrl.rungs.mujoco import MujocoWindRung
-    from mfrl.scene import load_scene
+    from mfrl.world.scene import load_scene
 
     with tempfile.TemporaryDirectory() as tmp:
         scene = load_scene(rung_scene(Path(tmp) / "twenty.xml"))

@@ -23,7 +23,7 @@ from mfrl.config import load_config
 from mfrl.dynamics import features
 from mfrl.ladder import Ladder, resolve_rungs
 from mfrl.planning import value_iteration
-from mfrl.scene import load_scene
+from mfrl.world.scene import load_scene
 
 
 def build_agent(n: int, seed: int = 0):

@@ -101,8 +101,8 @@ def sitl(
     from mfrl.mavlink.address import parse_address
     from mfrl.mavlink.protocol import load_signing_key
     from mfrl.mavlink.sitl import SitlOptions, SitlVehicle
-    from mfrl.rungs.wind import WindParams
-    from mfrl.scene import load_scene
+    from mfrl.world.scene import load_scene
+    from mfrl.world.wind import WindParams
 
     try:
         parse_address(connect)
@@ -182,7 +182,7 @@ def fly(connect, config_path, scene, ladder, seed, out, dry_run, allow_real_vehi
     from mfrl.mavlink.settings import flight_settings, with_connect
     from mfrl.run import execute, prepare
     from mfrl.rungs.mavlink import prepare as prepare_link
-    from mfrl.scene import load_scene
+    from mfrl.world.scene import load_scene
 
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(message)s", stream=sys.stderr)
     cfg = load_config(config_path, scene=scene, ladder=ladder, seed=seed)

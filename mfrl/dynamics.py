@@ -17,8 +17,8 @@ from scipy.special import ndtr
 
 from mfrl.core import ACTIONS, Rewards
 from mfrl.gp import RBF, ExactGP, PosteriorCache
-from mfrl.grid import OccupancyGrid
 from mfrl.planning import TabularModel
+from mfrl.world.grid import OccupancyGrid
 
 
 def features(positions: np.ndarray, actions: np.ndarray) -> np.ndarray:

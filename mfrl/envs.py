@@ -41,11 +41,11 @@ import numpy as np
 from gymnasium import spaces
 
 from mfrl.config import DEFAULT_SCENE, resolve_scene
-from mfrl.rungs.compose import VEHICLE_PREFIX, compose
 from mfrl.rungs.mujoco import RANGE_NOISE, default_dt
-from mfrl.rungs.wind import WindField, WindParams
-from mfrl.scene import load_scene
 from mfrl.vehicle import N_RANGEFINDERS, FlightController, Quadrotor
+from mfrl.world.compose import VEHICLE_PREFIX, compose
+from mfrl.world.scene import load_scene
+from mfrl.world.wind import WindField, WindParams
 
 __all__ = ["ENV_IDS", "QuadrotorEnv", "QuadrotorWindEnv"]
 

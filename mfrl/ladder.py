@@ -14,7 +14,7 @@ import numpy as np
 from mfrl.config import Config, RungConfig
 from mfrl.errors import ConfigError
 from mfrl.rungs.base import Rung
-from mfrl.scene import Scene
+from mfrl.world.scene import Scene
 
 RungFactory = Callable[[Scene, RungConfig, int], Rung]
 _REGISTRY: dict[str, RungFactory] = {}
@@ -73,7 +73,7 @@ def _mujoco(scene: Scene, rc: RungConfig, seed: int) -> Rung:
 @register("mujoco-wind")
 def _mujoco_wind(scene: Scene, rc: RungConfig, seed: int) -> Rung:
     from mfrl.rungs.mujoco import MujocoWindRung
-    from mfrl.rungs.wind import WindParams
+    from mfrl.world.wind import WindParams
 
     wind = WindParams(
         speed=rc.wind_speed,

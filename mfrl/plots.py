@@ -11,8 +11,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from mfrl.core import ACTIONS
-from mfrl.grid import OccupancyGrid
 from mfrl.runlog import read_samples
+from mfrl.world.grid import OccupancyGrid
 
 
 def plot_run(run_dir: Path, agent, policy: np.ndarray) -> list[str]:

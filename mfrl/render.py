@@ -35,9 +35,9 @@ import numpy as np
 from matplotlib.patches import Rectangle
 
 from mfrl.errors import MfrlError
-from mfrl.rungs.compose import VEHICLE_PREFIX, compose
-from mfrl.scene import Scene, load_scene
 from mfrl.vehicle import Quadrotor
+from mfrl.world.compose import VEHICLE_PREFIX, compose
+from mfrl.world.scene import Scene, load_scene
 
 __all__ = [
     "RenderError",

@@ -21,7 +21,7 @@ from mfrl.evaluate import rollout
 from mfrl.ladder import Ladder, make_rung, resolve_rungs
 from mfrl.rungs.base import Rung
 from mfrl.runlog import RunLog, read_samples
-from mfrl.scene import load_scene
+from mfrl.world.scene import load_scene
 
 CONFIG_FILE = "config.toml"
 SAMPLES_FILE = "samples.jsonl"

@@ -5,8 +5,8 @@ from __future__ import annotations
 import textwrap
 from pathlib import Path
 
-from mfrl.grid import OccupancyGrid
-from mfrl.scene import load_scene
+from mfrl.world.grid import OccupancyGrid
+from mfrl.world.scene import load_scene
 
 __all__ = ["check_scene"]
 

@@ -15,7 +15,7 @@ from mfrl.evaluate import rollout
 from mfrl.ladder import Ladder, make_rung, resolve_rungs
 from mfrl.run import execute, prepare
 from mfrl.runlog import Sample
-from mfrl.scene import load_scene
+from mfrl.world.scene import load_scene
 from scenes import scene_xml
 
 # 7 x 7 cells; the level-0 wall leaves a gap at x = 2, 3 in row y = 0; level 1 closes x = 2.

@@ -5,7 +5,7 @@ from hypothesis import strategies as st
 
 from mfrl.core import ACTIONS, Rewards
 from mfrl.dynamics import RungModel, VelocityModel, features
-from mfrl.grid import OccupancyGrid
+from mfrl.world.grid import OccupancyGrid
 
 GRID = OccupancyGrid.empty((-3.5, -3.5, 3.5, 3.5), 1.0)  # 7 x 7 cells, centres -3..3
 

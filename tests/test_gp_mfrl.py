@@ -8,7 +8,7 @@ from mfrl.config import load_config
 from mfrl.ladder import Ladder, resolve_rungs
 from mfrl.run import execute, prepare
 from mfrl.runlog import Sample
-from mfrl.scene import load_scene
+from mfrl.world.scene import load_scene
 
 
 def build(**overrides):

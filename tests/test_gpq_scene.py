@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from mfrl.errors import SceneError
-from mfrl.rungs.compose import compose
-from mfrl.scene import load_scene
+from mfrl.world.compose import compose
+from mfrl.world.scene import load_scene
 from scenes import write_scene
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -10,7 +10,7 @@ import pytest
 from mfrl.gpq.config import SensorConfig, TaskConfig, WorldConfig
 from mfrl.gpq.sim2d import Sim2D, World, cast_rays, clearance, random_world, world_from_scene
 from mfrl.gpq.skill import discretise, normalise, reward_of
-from mfrl.scene import load_scene
+from mfrl.world.scene import load_scene
 
 
 def world(circles=(), boxes=(), moving=(), half=5.0) -> World:

@@ -13,8 +13,8 @@ from mfrl.gpq.qlearning import QLearner
 from mfrl.gpq.runner import make_sim2d, transfer
 from mfrl.gpq.skill import discretise
 from mfrl.gpq.transfer import MujocoSkillRung, fly
-from mfrl.rungs.wind import WindParams
-from mfrl.scene import load_scene
+from mfrl.world.scene import load_scene
+from mfrl.world.wind import WindParams
 
 SCENE = load_scene("scenes/moving_obstacles.xml")
 

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from mfrl.grid import OccupancyGrid
+from mfrl.world.grid import OccupancyGrid
 
 BOUNDS = (-10.5, -10.5, 10.5, 10.5)
 

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from mfrl.rungs.grid import GridRung
-from mfrl.scene import load_scene
+from mfrl.world.scene import load_scene
 
 
 @pytest.fixture(scope="module")

@@ -18,7 +18,7 @@ from typing import Any
 from mfrl.config import Config, EvalConfig, RungConfig
 from mfrl.mavlink.protocol import mavlink
 from mfrl.mavlink.sitl import SitlOptions, SitlVehicle
-from mfrl.scene import Scene, load_scene
+from mfrl.world.scene import Scene, load_scene
 from scenes import scene_xml
 
 REPO = Path(__file__).resolve().parents[1]

@@ -8,10 +8,10 @@ import pytest
 from mfrl.config import SCENES_DIR, Config, RungConfig
 from mfrl.core import ACTION_NAMES
 from mfrl.ladder import Ladder, auto_dt, make_rung
-from mfrl.rungs.compose import compose
 from mfrl.rungs.grid import GridRung
 from mfrl.rungs.mujoco import MujocoRung, default_dt
-from mfrl.scene import Scene, load_scene
+from mfrl.world.compose import compose
+from mfrl.world.scene import Scene, load_scene
 
 N, S, E, W = (ACTION_NAMES.index(a) for a in "NSEW")
 SIGMA = 0.025  # the rung's default rangefinder noise

@@ -8,7 +8,7 @@ import pytest
 
 from mfrl.config import SCENES_DIR
 from mfrl.render import render_scene, rendering_unavailable, top_down_images
-from mfrl.scene import load_scene
+from mfrl.world.scene import load_scene
 
 MISSING = rendering_unavailable()
 pytestmark = pytest.mark.skipif(MISSING is not None, reason=f"no offscreen GL: {MISSING}")

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from mfrl.errors import SceneError
-from mfrl.scene import Obstacle, Rewards, Scene, load_scene
 from mfrl.scene_check import check_scene
+from mfrl.world.scene import Obstacle, Rewards, Scene, load_scene
 
 ROOT = Path(__file__).resolve().parents[1]
 FOUR_WALLS = ROOT / "scenes" / "four_walls.xml"

@@ -11,11 +11,11 @@ from mfrl.config import SCENES_DIR, Config, RungConfig
 from mfrl.core import ACTION_NAMES
 from mfrl.errors import ConfigError
 from mfrl.ladder import Ladder
-from mfrl.rungs.compose import VEHICLE_PREFIX, compose
 from mfrl.rungs.mujoco import MujocoRung, MujocoWindRung
-from mfrl.rungs.wind import FT, DrydenTurbulence, WindField, WindParams, dryden_params
-from mfrl.scene import Scene, load_scene
 from mfrl.vehicle import Quadrotor
+from mfrl.world.compose import VEHICLE_PREFIX, compose
+from mfrl.world.scene import Scene, load_scene
+from mfrl.world.wind import FT, DrydenTurbulence, WindField, WindParams, dryden_params
 
 N, S, E, W = (ACTION_NAMES.index(a) for a in "NSEW")
 CALM = {"gust_rate": 0.0, "turbulence": 0.0}

@@ -27,7 +27,7 @@ from mfrl.agents import make_agent
 from mfrl.config import SCENES_DIR, Config, from_dict
 from mfrl.ladder import Ladder, resolve_rungs
 from mfrl.plots import _imshow
-from mfrl.scene import load_scene
+from mfrl.world.scene import load_scene
 
 
 def learn(scene_path: Path, ladder: list[str], seed: int):

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mfrl.grid import OccupancyGrid
+from mfrl.world.grid import OccupancyGrid
 
 
 class KnownCounts:

@@ -43,7 +43,7 @@ from mfrl.gpq.batch_gpq import BatchGPQ, collect_random
 from mfrl.gpq.config import GPQConfig, GPQRunConfig, MFRLQConfig, SensorConfig
 from mfrl.gpq.rung_gpq import RungGPQ
 from mfrl.gpq.skill import SkillRung
-from mfrl.scene import load_scene
+from mfrl.world.scene import load_scene
 
 __all__ = ["GPQMFRL", "build_ladder", "compare", "top_only"]
 

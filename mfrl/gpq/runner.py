@@ -42,8 +42,8 @@ from mfrl.gpq.qlearning import QLearner
 from mfrl.gpq.rung_gpq import RungGPQ
 from mfrl.gpq.sim2d import Sim2D, world_from_scene
 from mfrl.gpq.transfer import MujocoSkillRung, fly
-from mfrl.rungs.wind import WindParams
-from mfrl.scene import Scene, load_scene
+from mfrl.world.scene import Scene, load_scene
+from mfrl.world.wind import WindParams
 
 __all__ = ["make_mujoco", "make_sim2d", "run_gpq", "train_2d", "transfer"]
 

@@ -28,7 +28,7 @@ import numpy as np
 from mfrl.core import Transition
 from mfrl.gpq.config import TaskConfig, WorldConfig
 from mfrl.gpq.skill import TURN, SkillRung, beam_angles, discretise, reward_of
-from mfrl.scene import Scene
+from mfrl.world.scene import Scene
 
 __all__ = [
     "Sim2D",

@@ -13,9 +13,9 @@ horizontal rangefinders at the task's angles (body azimuth ``k * 45`` degrees), 
 noise) at the end of the action, clipped to the task's ``range_max`` and discretised exactly as in
 2-D; a beam whose hit point lies below 0.1 m is a floor return of a tilted vehicle and reads
 nothing. The scene's mocap obstacles are moved every control period to
-``c + amplitude * sin(2 pi t / period + phase)`` (:class:`~mfrl.scene.Motion`), ``t`` a clock
+``c + amplitude * sin(2 pi t / period + phase)`` (:class:`~mfrl.world.scene.Motion`), ``t`` a clock
 that keeps running across respawns. With ``wind`` the vehicle flies in a
-:class:`~mfrl.rungs.wind.WindField` (steady wind, gusts, Dryden turbulence).
+:class:`~mfrl.world.wind.WindField` (steady wind, gusts, Dryden turbulence).
 
 A crash (:meth:`~mfrl.vehicle.Quadrotor.crashed`: any contact but a gentle landing) ends the
 action: crash penalty, and the vehicle is respawned hovering at a random place where all eight
@@ -34,11 +34,11 @@ import numpy as np
 from mfrl.core import Transition
 from mfrl.gpq.config import TaskConfig
 from mfrl.gpq.skill import TURN, SkillRung, discretise, reward_of
-from mfrl.rungs.compose import VEHICLE_PREFIX, compose
 from mfrl.rungs.mujoco import FLOOR_RETURN, RANGE_NOISE
-from mfrl.rungs.wind import WindField, WindParams
-from mfrl.scene import Scene
 from mfrl.vehicle import FlightController, Quadrotor
+from mfrl.world.compose import VEHICLE_PREFIX, compose
+from mfrl.world.scene import Scene
+from mfrl.world.wind import WindField, WindParams
 
 __all__ = ["MujocoSkillRung", "fly"]
 

@@ -9,7 +9,7 @@ from mfrl.errors import ConfigError
 from mfrl.mavlink.address import Address, parse_address
 from mfrl.mavlink.frames import Anchor
 from mfrl.mavlink.safety import Fence
-from mfrl.scene import Scene
+from mfrl.world.scene import Scene
 
 __all__ = ["FlightSettings", "flight_settings", "with_connect"]
 

@@ -53,10 +53,10 @@ from mfrl.mavlink.address import parse_address
 from mfrl.mavlink.frames import Anchor, rotation_of
 from mfrl.mavlink.lossy import LossyLink
 from mfrl.mavlink.protocol import ARDUPILOT, PX4, Autopilot, mavlink, open_link
-from mfrl.rungs.compose import VEHICLE_PREFIX, compose
-from mfrl.rungs.wind import WindField, WindParams
-from mfrl.scene import Scene
 from mfrl.vehicle import N_RANGEFINDERS, FlightController, Quadrotor
+from mfrl.world.compose import VEHICLE_PREFIX, compose
+from mfrl.world.scene import Scene
+from mfrl.world.wind import WindField, WindParams
 
 __all__ = ["DEFAULT_PARAMS", "SitlOptions", "SitlVehicle"]
 

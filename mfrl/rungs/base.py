@@ -14,7 +14,7 @@ from abc import ABC, abstractmethod
 import numpy as np
 
 from mfrl.core import ACTION_NAMES, ACTIONS, N_ACTIONS, Transition
-from mfrl.scene import OccupancyGrid, Scene
+from mfrl.world.scene import OccupancyGrid, Scene
 
 # The actions and the transition are defined in mfrl.core; the rung interface speaks them.
 __all__ = ["ACTIONS", "ACTION_NAMES", "Rung", "Transition"]

@@ -12,7 +12,7 @@ import numpy as np
 
 from mfrl.core import ACTIONS, Transition
 from mfrl.rungs.base import Rung
-from mfrl.scene import Scene
+from mfrl.world.scene import Scene
 
 
 class GridRung(Rung):

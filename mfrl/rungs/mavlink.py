@@ -52,7 +52,6 @@ import numpy as np
 
 from mfrl.config import RungConfig
 from mfrl.core import ACTIONS, MOVES, Transition
-from mfrl.grid import OccupancyGrid
 from mfrl.mavlink.client import (
     IN_AIR,
     ON_GROUND,
@@ -74,7 +73,8 @@ from mfrl.mavlink.protocol import mavlink
 from mfrl.mavlink.safety import Carrot, SafetyGate
 from mfrl.mavlink.settings import FlightSettings, flight_settings
 from mfrl.rungs.base import Rung
-from mfrl.scene import Scene
+from mfrl.world.grid import OccupancyGrid
+from mfrl.world.scene import Scene
 
 __all__ = ["ARRIVAL_FRACTION", "ARRIVAL_SPEED", "MavlinkRung"]
 

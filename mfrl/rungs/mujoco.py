@@ -26,7 +26,7 @@ where the vehicle is at the end of the move, not snapped to a cell centre.
 ``info`` holds ``blocked``, ``crashed``, ``blocked_by`` (``"safety"``, ``"arena"`` or None) and
 ``ranges``, the nine rangefinder readings at the end of the move (m). The wind rung adds
 ``wind``, the wind vector at the end of the move. Obstacles of levels above the rung's level do
-not exist in the model (:mod:`mfrl.rungs.compose`). Seeded: equal seeds and actions give equal
+not exist in the model (:mod:`mfrl.world.compose`). Seeded: equal seeds and actions give equal
 trajectories.
 """
 
@@ -38,12 +38,12 @@ from collections.abc import Callable
 import numpy as np
 
 from mfrl.core import ACTIONS, Transition
-from mfrl.grid import OccupancyGrid
 from mfrl.rungs.base import Rung
-from mfrl.rungs.compose import VEHICLE_PREFIX, compose
-from mfrl.rungs.wind import WindField, WindParams
-from mfrl.scene import Scene
 from mfrl.vehicle import FlightController, Quadrotor
+from mfrl.world.compose import VEHICLE_PREFIX, compose
+from mfrl.world.grid import OccupancyGrid
+from mfrl.world.scene import Scene
+from mfrl.world.wind import WindField, WindParams
 
 __all__ = [
     "SAFETY_FRACTION",

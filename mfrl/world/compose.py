@@ -5,8 +5,8 @@
 
 The scene is the same MJCF file the grid rung reads. Obstacle geoms of levels above ``level`` are
 deleted from the spec before compiling, so neither the rangefinders nor the contacts see them.
-Every remaining obstacle geom is named as its :class:`~mfrl.scene.Obstacle` (unnamed ones get
-``geom #id``, the label ``mfrl.scene`` gives them), so ``model.geom(obstacle.name)`` finds it.
+Every remaining obstacle geom is named as its :class:`~mfrl.world.scene.Obstacle` (unnamed ones get
+``geom #id``, the label ``mfrl.world.scene`` gives them), so ``model.geom(obstacle.name)`` finds it.
 The vehicle (``models/quadrotor/model.xml``) is attached with ``MjSpec`` at a world frame.
 
 Why ``MjSpec`` and not ``dm_control.mjcf``: ``mjcf``'s ``attach`` nests the attached model in an
@@ -14,7 +14,7 @@ attachment-frame *body*, so the vehicle's own free joint is no longer on a top-l
 MuJoCo refuses to compile ("free joint can only be used on top level"). Working around it means
 stripping the vehicle's joint and giving the frame one, which moves the free body away from the
 ``quadrotor`` body that :class:`~mfrl.vehicle.Quadrotor` expects. ``MjSpec.attach_body`` at a
-frame keeps the body top-level under a name prefix, and is what ``mfrl.scene`` already uses.
+frame keeps the body top-level under a name prefix, and is what ``mfrl.world.scene`` already uses.
 """
 
 from __future__ import annotations
@@ -23,8 +23,8 @@ import warnings
 
 import mujoco
 
-from mfrl.scene import Scene
 from mfrl.vehicle import DEFAULT_MODEL
+from mfrl.world.scene import Scene
 
 __all__ = ["PHYSICS_TIMESTEP", "VEHICLE_MODEL", "VEHICLE_PREFIX", "compose", "dropped_geoms"]
 
@@ -61,7 +61,7 @@ def compose(
     drop = set(dropped_geoms(scene, level))
     labels = {o.name for o in scene.obstacles}
     if drop or any(not g.name for g in spec.geoms):
-        spec.compile()  # element ids, to name unnamed geoms as mfrl.scene does ("geom #id")
+        spec.compile()  # element ids, to name unnamed geoms as mfrl.world.scene does ("geom #id")
         for geom in list(spec.geoms):
             label = geom.name or f"geom #{geom.id}"
             if label in drop:

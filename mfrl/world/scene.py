@@ -20,7 +20,7 @@ import numpy as np
 
 from mfrl.core import Rewards
 from mfrl.errors import SceneError
-from mfrl.grid import OccupancyGrid
+from mfrl.world.grid import OccupancyGrid
 
 __all__ = ["Motion", "Obstacle", "OccupancyGrid", "Rewards", "Scene", "SceneError", "load_scene"]
 

@@ -41,6 +41,7 @@ import numpy as np
 from gymnasium import spaces
 
 from mfrl.config import DEFAULT_SCENE, resolve_scene
+from mfrl.core import outcome
 from mfrl.rungs.mujoco import RANGE_NOISE, default_dt
 from mfrl.vehicle import N_RANGEFINDERS, FlightController, Quadrotor
 from mfrl.world.compose import VEHICLE_PREFIX, compose
@@ -145,22 +146,21 @@ class QuadrotorEnv(gymnasium.Env):
             if wind is not None:
                 quad.wind = wind.step()
             if self.action_mode == "velocity":
-                climb = ALTITUDE_GAIN * (alt - float(quad._qpos[2]))
+                climb = ALTITUDE_GAIN * (alt - quad.height)
                 ctrl.set_velocity(vx, vy, min(max(climb, -MAX_CLIMB), MAX_CLIMB), 0.0)
             step(update(quad), n)
             if quad.crashed():
                 break
-        rewards = self.scene.rewards
         xy = quad.position[:2]
         xmin, ymin, xmax, ymax = self.scene.bounds
         outside = not (xmin <= xy[0] <= xmax and ymin <= xy[1] <= ymax)
         at_goal = not outside and self.grid.cell_of(xy) == self._goal_cell
-        if quad.crashed() or outside:
-            reward, terminated = rewards.collision, True
-        elif at_goal:
-            reward, terminated = rewards.goal, True
-        else:
-            reward, terminated = self._step_reward, False
+        # Leaving the arena ends the episode as a crash does.
+        reward, terminated = outcome(
+            self.scene.rewards, at_goal=at_goal, crashed=quad.crashed() or outside
+        )
+        if not terminated:
+            reward = self._step_reward
         info = self._info()
         info.update(outside=outside, goal=at_goal)
         return self._observation(), float(reward), terminated, False, info

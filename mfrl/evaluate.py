@@ -39,7 +39,7 @@ def rollout(
             total += tr.reward
             discounted += gamma**t * tr.reward
             pos = tr.next_state
-            if grid.cells_of(pos)[0] == rung.goal_cell:
+            if rung.at_goal(pos):
                 steps_to_goal.append(t + 1)
                 break
             if tr.done:

@@ -364,3 +364,13 @@ def test_a_move_does_not_change_at_half_the_physics_step() -> None:
         log = fly(quad, ctrl, 2.0)
         ends.append(log[-1, 1:4])
     assert np.linalg.norm(ends[0] - ends[1]) < 0.01
+
+
+def test_position_view_is_live_and_read_only():
+    quad = Quadrotor()
+    view = quad.position_view
+    quad.reset((1.0, 2.0, 3.0))
+    np.testing.assert_array_equal(view, [1.0, 2.0, 3.0])
+    assert quad.height == 3.0
+    with pytest.raises(ValueError):
+        view[0] = 0.0

@@ -88,7 +88,7 @@ class Agent(ABC):
         rung.reset(position=self.ladder.rho(self.position, self.d, to))
         self.from_start = False
         self.d = to
-        if rung.grid.cells_of(rung.position)[0] == rung.goal_cell:
+        if rung.at_goal(rung.position):
             # rho landed in the goal cell (a coarser grid's goal cell is larger): the episode is
             # over without a goal reached by acting; start the next one.
             self._end_episode()
@@ -129,7 +129,9 @@ class Agent(ABC):
         self.samples_per_rung[self.d] += 1
         self.episode_steps += 1
         self.learn(s, live=live)
-        reached = rung.grid.cells_of(np.asarray(s.next_state))[0] == rung.goal_cell
+        # The rung's own goal test (a crash is done too, and a replayed sample has no rung
+        # behind it): the episode ends in the goal cell whatever the sample says.
+        reached = rung.at_goal(s.next_state)
         if reached:
             self.goals_per_rung[self.d] += 1
             self.on_goal()

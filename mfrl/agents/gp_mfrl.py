@@ -198,7 +198,7 @@ class GPMFRL(Agent):
             below = self.ladder[self.d - 1]
             lower = self.ladder.rho(self.position, self.d, self.d - 1)
             # The lower rung's goal cell is terminal there: it has nothing to teach about acting.
-            at_goal = below.grid.cells_of(lower)[0] == below.goal_cell
+            at_goal = below.at_goal(lower)
             if not at_goal and self._variance(self.d - 1, lower, action) >= a.psi:
                 # As the thesis says: switch down and execute *this* action there, where it is
                 # cheaper (the lower rung's own policy might never try it, and the agent would

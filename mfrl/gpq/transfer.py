@@ -12,10 +12,11 @@ action like the 2-D simulator's turns; the yaw loop lags behind it. The beams ar
 horizontal rangefinders at the task's angles (body azimuth ``k * 45`` degrees), read (with their
 noise) at the end of the action, clipped to the task's ``range_max`` and discretised exactly as in
 2-D; a beam whose hit point lies below 0.1 m is a floor return of a tilted vehicle and reads
-nothing. The scene's mocap obstacles are moved every control period to
-``c + amplitude * sin(2 pi t / period + phase)`` (:class:`~mfrl.world.scene.Motion`), ``t`` a clock
-that keeps running across respawns. With ``wind`` the vehicle flies in a
-:class:`~mfrl.world.wind.WindField` (steady wind, gusts, Dryden turbulence).
+nothing (:func:`mfrl.rungs.moves.is_floor_return`). The scene's mocap obstacles are moved every
+control period to ``c + amplitude * sin(2 pi t / period + phase)``
+(:class:`~mfrl.world.scene.Motion`), ``t`` a clock that keeps running across respawns. With
+``wind`` the vehicle flies in a :class:`~mfrl.world.wind.WindField` (steady wind, gusts, Dryden
+turbulence).
 
 A crash (:meth:`~mfrl.vehicle.Quadrotor.crashed`: any contact but a gentle landing) ends the
 action: crash penalty, and the vehicle is respawned hovering at a random place where all eight
@@ -34,7 +35,8 @@ import numpy as np
 from mfrl.core import Transition
 from mfrl.gpq.config import TaskConfig
 from mfrl.gpq.skill import TURN, SkillRung, discretise, reward_of
-from mfrl.rungs.mujoco import FLOOR_RETURN, RANGE_NOISE
+from mfrl.rungs.moves import is_floor_return
+from mfrl.rungs.mujoco import RANGE_NOISE
 from mfrl.vehicle import FlightController, Quadrotor
 from mfrl.world.compose import VEHICLE_PREFIX, compose
 from mfrl.world.scene import Scene
@@ -131,7 +133,7 @@ class MujocoSkillRung(SkillRung):
         xpos, xmat = self._data.site_xpos, self._data.site_xmat
         for i, s in enumerate(self._sites):
             # Hit height: beam origin z + r * (z component of the beam, the site's z axis).
-            if r[i] < rmax and xpos[s, 2] + r[i] * xmat[s, 8] < FLOOR_RETURN:
+            if r[i] < rmax and is_floor_return(r[i], xmat[s, 8], xpos[s, 2]):
                 r[i] = rmax
         return r
 
@@ -199,7 +201,7 @@ class MujocoSkillRung(SkillRung):
 
     def _command(self) -> None:
         v, psi = self.task.speed, self.heading
-        vz = self.altitude_gain * (self.altitude - float(self.quad._qpos[2]))
+        vz = self.altitude_gain * (self.altitude - self.quad.height)
         self.ctrl.set_velocity(v * math.cos(psi), v * math.sin(psi), vz, psi)
 
     def step(self, action: int) -> Transition:
@@ -218,7 +220,7 @@ class MujocoSkillRung(SkillRung):
                 quad.wind = wind.step()
             self._command()
             quad.step(ctrl.update(quad), ctrl.substeps)
-            if quad._crashed:
+            if quad.crashed():
                 crashed = True
                 break
         self.heading = math.atan2(math.sin(self.heading), math.cos(self.heading))

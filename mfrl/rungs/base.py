@@ -10,10 +10,11 @@ or agents.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from typing import Any
 
 import numpy as np
 
-from mfrl.core import ACTION_NAMES, ACTIONS, N_ACTIONS, Transition
+from mfrl.core import ACTION_NAMES, ACTIONS, N_ACTIONS, Transition, outcome
 from mfrl.world.scene import OccupancyGrid, Scene
 
 # The actions and the transition are defined in mfrl.core; the rung interface speaks them.
@@ -57,6 +58,27 @@ class Rung(ABC):
     @property
     def start_cell(self) -> int:
         return self.grid.flat_index(self.grid.cell_of(self.scene.start))
+
+    def at_goal(self, xy) -> bool:
+        """Whether position ``xy`` lies in the goal cell of this rung's grid."""
+        return int(self.grid.cells_of(np.asarray(xy, dtype=float))[0]) == self.goal_cell
+
+    def transition(
+        self,
+        state: np.ndarray,
+        action: int,
+        next_state: np.ndarray,
+        info: dict[str, Any],
+        *,
+        blocked: bool = False,
+        crashed: bool = False,
+    ) -> Transition:
+        """The transition of a move that ended at ``next_state``, with the reward and ``done``
+        of :func:`mfrl.core.outcome` (the goal is this rung's goal cell)."""
+        reward, done = outcome(
+            self.scene.rewards, at_goal=self.at_goal(next_state), blocked=blocked, crashed=crashed
+        )
+        return Transition(state, action, next_state, reward, done, info)
 
     @abstractmethod
     def reset(self, *, seed: int | None = None, position: np.ndarray | None = None) -> np.ndarray:

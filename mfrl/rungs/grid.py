@@ -39,7 +39,6 @@ class GridRung(Rung):
         self.noise = float(noise)
         self._rng = np.random.default_rng(seed)
         self._cell = self.grid.cell_of(scene.start)
-        self._goal = self.grid.cell_of(scene.goal)
 
     @property
     def position(self) -> np.ndarray:
@@ -61,13 +60,10 @@ class GridRung(Rung):
         target = self.grid.cell_of(state + move)
         # cell_of clips to the grid: a move that leaves the grid is blocked too.
         leaves = not self._inside(state + move)
-        rewards = self.scene.rewards
         if leaves or not self.grid.is_free(target):
-            return Transition(state, action, state, rewards.collision, False, {"blocked": True})
+            return self.transition(state, action, state, {"blocked": True}, blocked=True)
         self._cell = target
-        done = target == self._goal
-        reward = rewards.goal if done else rewards.step
-        return Transition(state, action, self.position, reward, done, {"blocked": False})
+        return self.transition(state, action, self.position, {"blocked": False})
 
     def _inside(self, xy: np.ndarray) -> bool:
         nx, ny = self.grid.shape

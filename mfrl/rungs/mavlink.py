@@ -73,7 +73,13 @@ from mfrl.mavlink.protocol import mavlink
 from mfrl.mavlink.safety import Carrot, SafetyGate
 from mfrl.mavlink.settings import FlightSettings, flight_settings
 from mfrl.rungs.base import Rung
-from mfrl.world.grid import OccupancyGrid
+from mfrl.rungs.moves import (
+    arena_mask,
+    beam_toward,
+    default_safety_distance,
+    neighbour,
+    obstacle_ahead,
+)
 from mfrl.world.scene import Scene
 
 __all__ = ["ARRIVAL_FRACTION", "ARRIVAL_SPEED", "MavlinkRung"]
@@ -86,13 +92,9 @@ ARRIVAL_FRACTION = 0.1
 ARRIVAL_SPEED = 0.25
 #: A step starts with a flight to the cell centre when farther from it than this fraction.
 SETTLE_FRACTION = 0.25
-#: Range readings whose hit point lies below this height (m) are floor returns.
-FLOOR_RETURN = 0.1
 #: Half width of the path a move sweeps, as a fraction of the cell size: the safety layer
 #: ignores returns beside it (beams at up to 22.5 degrees off the move's axis see them).
 CORRIDOR = 0.4
-#: Default safety distance as a fraction of the cell size (as the MuJoCo rungs).
-SAFETY_FRACTION = 0.35
 #: Repositioning flights plan again at most this often around what the rangefinders see.
 REPLANS = 5
 #: Message rates the rung asks for (Hz, vehicle time).
@@ -133,7 +135,7 @@ class MavlinkRung(Rung):
         self.dt = float(dt if dt is not None else c)
         self.cost = float(cost)
         self.safety_distance = float(
-            SAFETY_FRACTION * c if safety_distance is None else safety_distance
+            default_safety_distance(c) if safety_distance is None else safety_distance
         )
         start_cell = self.grid.cell_of(scene.start)
         start = tuple(float(v) for v in self.grid.centre(start_cell))
@@ -150,7 +152,7 @@ class MavlinkRung(Rung):
         centres = self.grid.centres()
         inside = np.array([self.fence.contains(x, y) for x, y in centres]).reshape(self.grid.shape)
         self._outside_fence = ~inside
-        self._arena = OccupancyGrid.empty(scene.bounds, c).blocked
+        self._arena = arena_mask(scene, c)
         self._pending: tuple[int, int] | None = start_cell  # type: ignore[assignment]
         self._observed = np.array(start)
         self._dry_position = np.array(start)
@@ -399,8 +401,7 @@ class MavlinkRung(Rung):
         state = self._settle(client)
         cell = self.grid.cell_of(state)
         centre = self.grid.centre(cell)
-        move = MOVES[action]
-        target_cell = (cell[0] + move[0], cell[1] + move[1])
+        target_cell = neighbour(cell, action)
         blocked_by = self._refuse(target_cell)
         timeout = False
         if blocked_by is None:
@@ -425,7 +426,6 @@ class MavlinkRung(Rung):
         blocked_by: str | None,
         timeout: bool,
     ) -> Transition:
-        rewards = self.scene.rewards
         info: dict[str, Any] = {
             "blocked": blocked_by is not None,
             "crashed": False,
@@ -439,11 +439,7 @@ class MavlinkRung(Rung):
             info["yaw"] = None if att is None else self.anchor.yaw_to_scene(att.yaw)
             info["statustext"] = client.recent_statustext(self._said)
             self._said = time.monotonic()
-        if blocked_by is not None:
-            return Transition(state, action, next_state, rewards.collision, False, info)
-        done = self.grid.flat_index(self.grid.cell_of(next_state)) == self.goal_cell
-        reward = rewards.goal if done else rewards.step
-        return Transition(state, action, next_state, reward, done, info)
+        return self.transition(state, action, next_state, info, blocked=blocked_by is not None)
 
     def _refuse(self, cell: tuple[int, int]) -> str | None:
         """Why a flight may not end in ``cell`` (None if it may)."""
@@ -535,7 +531,7 @@ class MavlinkRung(Rung):
             if att is None or lp is None:
                 return False
             yaw = anchor.yaw_to_scene(att.yaw)
-            beam = round((math.atan2(uy, ux) - yaw) / (math.pi / 4)) % 8
+            beam = beam_toward(action, yaw)
             r = client.ranges.get(rotation_of(beam))
             if r is None:
                 if beam not in self._warned_beams:
@@ -546,12 +542,11 @@ class MavlinkRung(Rung):
                 return False
             att = client.attitude_at(r.time)  # the attitude when the beam was read
             dx, dy, dz = beam_world_direction(beam, att.roll, att.pitch, yaw)
-            if -lp.z + r.distance * dz < FLOOR_RETURN:
-                return False
             px, py, _ = anchor.to_scene(lp.x, lp.y, lp.z)
-            ahead = max(0.0, (tx - px) * ux + (ty - py) * uy)
-            along, across = r.distance * (dx * ux + dy * uy), r.distance * (dx * uy - dy * ux)
-            if along >= ahead + safety or abs(across) > corridor:
+            seen = obstacle_ahead(
+                r.distance, (dx, dy, dz), -lp.z, (px, py), (tx, ty), (ux, uy), safety
+            )
+            if not seen or abs(r.distance * (dx * uy - dy * ux)) > corridor:
                 return False  # far enough, or beside the path (a beam off the move's axis)
             # remember the cell it saw, so repositioning flights plan around it
             reach = 1.0 + 0.05 / max(r.distance, 0.05)
@@ -599,8 +594,7 @@ class MavlinkRung(Rung):
             self._pending = None
         state = self._dry_position.copy()
         cell = self.grid.cell_of(state)
-        move = MOVES[action]
-        target_cell = (cell[0] + move[0], cell[1] + move[1])
+        target_cell = neighbour(cell, action)
         blocked_by = self._refuse(target_cell)
         next_state = state
         if blocked_by is None:

@@ -9,13 +9,12 @@ where the vehicle is at the end of the move, not snapped to a cell centre.
 * **Settling.** Before each move the vehicle holds the centre of its current cell until it is
   within :data:`SETTLE_POSITION` m of it and slower than :data:`SETTLE_SPEED` m/s (at most
   ``dt`` s), so every move starts settled at a cell centre, also after a blocked move or drift.
-* **Safety layer.** Every control period the horizontal rangefinder whose beam points along the
-  direction of travel is read (with its noise). With ``r`` its horizontal distance to what it
-  sees and ``ahead`` the distance still to go to the target centre, the move is unsafe when
-  ``r < ahead + safety_distance``: the target would leave less than ``safety_distance`` of
-  clearance. An unsafe move is stopped: the vehicle flies back to and holds its start cell's
-  centre for the rest of ``dt``; the move is blocked (collision reward, ``info["blocked"]``).
-  Beams of a tilted vehicle that hit the floor are ignored. ``safety_distance = 0`` turns it off.
+* **Safety layer** (:mod:`mfrl.rungs.moves`). Every control period the horizontal rangefinder
+  whose beam points along the direction of travel is read (with its noise); when what it sees
+  would leave less than ``safety_distance`` of clearance at the target, the move is stopped: the
+  vehicle flies back to and holds its start cell's centre for the rest of ``dt``; the move is
+  blocked (collision reward, ``info["blocked"]``). Beams of a tilted vehicle that hit the floor
+  are ignored. ``safety_distance = 0`` turns it off.
 * **Arena.** A move whose target cell lies outside the arena is blocked (the vehicle holds its
   cell for ``dt``), as in the grid rung.
 * **Crash.** Any contact but a gentle landing (``Quadrotor.crashed``) ends the move and the
@@ -32,16 +31,23 @@ trajectories.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 
 import numpy as np
 
 from mfrl.core import ACTIONS, Transition
 from mfrl.rungs.base import Rung
+from mfrl.rungs.moves import (
+    SAFETY_FRACTION,
+    arena_mask,
+    beam_toward,
+    default_safety_distance,
+    in_arena,
+    neighbour,
+    obstacle_ahead,
+)
 from mfrl.vehicle import FlightController, Quadrotor
 from mfrl.world.compose import VEHICLE_PREFIX, compose
-from mfrl.world.grid import OccupancyGrid
 from mfrl.world.scene import Scene
 from mfrl.world.wind import WindField, WindParams
 
@@ -56,14 +62,10 @@ __all__ = [
 
 #: Default Delta_i of the MuJoCo rungs, seconds per metre of cell.
 SECONDS_PER_METRE = 2.0
-#: Default safety distance as a fraction of the cell size (0.35 m for 1-m cells).
-SAFETY_FRACTION = 0.35
 #: A move starts once the vehicle is this close to its cell centre (m) ...
 SETTLE_POSITION = 0.05
 #: ... and this slow (m/s).
 SETTLE_SPEED = 0.1
-#: Range readings whose hit point lies below this height (m) are floor returns of a tilted beam.
-FLOOR_RETURN = 0.1
 #: Default standard deviation of the rangefinder noise, m (LIDAR-Lite v3 accuracy).
 RANGE_NOISE = 0.025
 
@@ -71,11 +73,6 @@ RANGE_NOISE = 0.025
 def default_dt(cell_size: float) -> float:
     """Delta_i of a MuJoCo rung with ``cell_size`` m cells, s."""
     return SECONDS_PER_METRE * cell_size
-
-
-def default_safety_distance(cell_size: float) -> float:
-    """Safety distance of a MuJoCo rung with ``cell_size`` m cells, m."""
-    return SAFETY_FRACTION * cell_size
 
 
 class MujocoRung(Rung):
@@ -108,7 +105,7 @@ class MujocoRung(Rung):
             raise ValueError("dt must be > 0, safety_distance and range_noise >= 0")
         self.altitude = float(scene.altitude)
         # Cells outside the arena (the geofence); obstacles are for the vehicle to find.
-        self._outside = OccupancyGrid.empty(scene.bounds, c).blocked
+        self._outside = arena_mask(scene, c)
         self.model = compose(scene, self.level)
         self._seq = np.random.SeedSequence(seed)
         quad_seed, self._wind_seed = (int(s) for s in self._seq.generate_state(2))
@@ -153,19 +150,17 @@ class MujocoRung(Rung):
         return self.position
 
     def step(self, action: int) -> Transition:
-        rewards = self.scene.rewards
         if self._crash is not None:
             return self._crash
         self._settle()
         state = self.position
         if self.quad.crashed():
-            return self._crashed(state, action)
+            return self._crash_transition(state, action)
         cell = self.grid.cell_of(state)
         centre = self.grid.centre(cell)
-        target_cell = (cell[0] + int(ACTIONS[action][0]), cell[1] + int(ACTIONS[action][1]))
-        inside = self.grid.in_bounds(target_cell) and not self._outside[target_cell]
+        target_cell = neighbour(cell, action)
         blocked_by = None
-        if not inside:
+        if not in_arena(self.grid, self._outside, target_cell):
             blocked_by = "arena"
             self._hold(centre, self._periods)
         else:
@@ -173,14 +168,9 @@ class MujocoRung(Rung):
             if self._move(action, centre, target):
                 blocked_by = "safety"
         if self.quad.crashed():
-            return self._crashed(state, action)
-        next_state = self.position
+            return self._crash_transition(state, action)
         info = self._info(blocked_by)
-        if blocked_by is not None:
-            return Transition(state, action, next_state, rewards.collision, False, info)
-        done = self.grid.flat_index(self.grid.cell_of(next_state)) == self.goal_cell
-        reward = rewards.goal if done else rewards.step
-        return Transition(state, action, next_state, reward, done, info)
+        return self.transition(state, action, self.position, info, blocked=blocked_by is not None)
 
     # --- flight ------------------------------------------------------------------------------
     def _run(self, periods: int, guard: Callable[[], bool] | None = None) -> int:
@@ -193,7 +183,7 @@ class MujocoRung(Rung):
             if wind is not None:
                 quad.wind = wind.step()
             step(update(quad), n)
-            if quad._crashed:
+            if quad.crashed():
                 return periods - k - 1
             if guard is not None and guard():
                 return max(1, periods - k - 1)
@@ -209,8 +199,7 @@ class MujocoRung(Rung):
         tx, ty = float(target[0]), float(target[1])
         periods = self._periods
         if self.safety_distance > 0:
-            yaw = float(self.quad.euler[2])
-            beam = round((math.atan2(uy, ux) - yaw) / (math.pi / 4)) % 8
+            beam = beam_toward(action, float(self.quad.euler[2]))
             guard = self._guard(beam, ux, uy, tx, ty)
             if guard():
                 self._hold(centre, periods)
@@ -228,18 +217,15 @@ class MujocoRung(Rung):
         """A check that the move toward ``(tx, ty)`` keeps ``safety_distance`` clear ahead."""
         quad, xpos, xmat = self.quad, self._beam_xpos[beam], self._beam_xmat[beam]
         ranges, rmax, safety = quad.ranges, self._range_max, self.safety_distance
-        qpos = quad._qpos
+        here, target, direction = quad.position_view, (tx, ty), (ux, uy)
 
         def unsafe() -> bool:
             r = float(ranges()[beam])
             if r >= rmax:
                 return False
-            dx, dy, dz = float(xmat[2]), float(xmat[5]), float(xmat[8])  # beam = site z axis
-            if float(xpos[2]) + r * dz < FLOOR_RETURN:
-                return False
-            px, py = float(qpos[0]), float(qpos[1])
-            ahead = max(0.0, (tx - px) * ux + (ty - py) * uy)
-            return r * (dx * ux + dy * uy) < ahead + safety
+            beam_dir = (float(xmat[2]), float(xmat[5]), float(xmat[8]))  # beam = site z axis
+            position = (float(here[0]), float(here[1]))
+            return obstacle_ahead(r, beam_dir, float(xpos[2]), position, target, direction, safety)
 
         return unsafe
 
@@ -275,11 +261,8 @@ class MujocoRung(Rung):
             info["wind"] = self.wind.value
         return info
 
-    def _crashed(self, state: np.ndarray, action: int) -> Transition:
-        info = self._info(None)
-        self._crash = Transition(
-            state, action, self.position, self.scene.rewards.collision, True, info
-        )
+    def _crash_transition(self, state: np.ndarray, action: int) -> Transition:
+        self._crash = self.transition(state, action, self.position, self._info(None), crashed=True)
         return self._crash
 
 

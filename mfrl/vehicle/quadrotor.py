@@ -131,6 +131,8 @@ class Quadrotor:
         qa, va = m.jnt_qposadr[jnt], m.jnt_dofadr[jnt]
         self._qpos = d.qpos[qa : qa + 7]
         self._qvel = d.qvel[va : va + 6]
+        self._position_view = self._qpos[:3].view()
+        self._position_view.flags.writeable = False
         self._xfrc = d.xfrc_applied[self.body_id]
 
         ids = [m.actuator(f"{prefix}motor_{i}").id for i in range(4)]
@@ -361,6 +363,17 @@ class Quadrotor:
     def position(self) -> np.ndarray:
         """Centre of mass in the world frame, m."""
         return self._qpos[:3].copy()
+
+    @property
+    def position_view(self) -> np.ndarray:
+        """Centre of mass in the world frame, m, as a live read-only view (no copy): for loops
+        that read it every control period."""
+        return self._position_view
+
+    @property
+    def height(self) -> float:
+        """Height of the centre of mass above the world's ``z = 0``, m."""
+        return float(self._qpos[2])
 
     @property
     def velocity(self) -> np.ndarray:

@@ -27,6 +27,7 @@ import numpy as np
 
 from mfrl.config import Config, from_dict
 from mfrl.errors import ConfigError, MfrlError
+from mfrl.progress import ProgressBar
 
 SWEEP_KEYS = ("name", "base", "config", "agents", "vary", "seeds")
 RESULTS = "results"  # results.parquet, results.csv
@@ -410,7 +411,13 @@ def run_sweep(
     todo = [s for s in specs if s.id not in done] if run else []
     payload = [{"id": s.id, "dir": str(dirs[s.id]), "config": s.config} for s in todo]
     failed: dict[str, str] = {}
-    bar = _Bar(len(specs), len(done), enabled=progress)
+    bar = ProgressBar(
+        f"runs ({len(done)} already done)",
+        len(specs),
+        completed=len(done),
+        enabled=progress,
+        remaining=True,
+    )
 
     def finished(run: str, result: dict[str, Any] | None, error: str | None) -> None:
         if result is not None:
@@ -418,7 +425,7 @@ def run_sweep(
             done[run] = result
         else:
             failed[run] = error or "failed"
-        bar.advance(run, error)
+        bar.update(advance=1, status=f"[red]failed {run}[/red]" if error else run)
 
     with bar:
         if ray_address is not None:
@@ -523,51 +530,6 @@ def _run_ray(payload: list[dict[str, Any]], address: str, workers: int, finished
                     finished(run, None, _describe(cause if cause is not None else e))
     finally:
         ray.shutdown()
-
-
-class _Bar:
-    """A rich progress bar over the sweep's runs."""
-
-    def __init__(self, total: int, skipped: int, enabled: bool):
-        self.total, self.skipped, self.enabled = total, skipped, enabled
-        self.failed = 0
-
-    def __enter__(self) -> _Bar:
-        if self.enabled:
-            from rich.progress import (
-                BarColumn,
-                MofNCompleteColumn,
-                Progress,
-                TimeElapsedColumn,
-                TimeRemainingColumn,
-            )
-
-            self._p = Progress(
-                "[progress.description]{task.description}",
-                BarColumn(),
-                MofNCompleteColumn(),
-                TimeElapsedColumn(),
-                TimeRemainingColumn(),
-                "{task.fields[last]}",
-            )
-            self._p.__enter__()
-            self._t = self._p.add_task(
-                f"runs ({self.skipped} already done)",
-                total=self.total,
-                completed=self.skipped,
-                last="",
-            )
-        return self
-
-    def advance(self, run: str, error: str | None) -> None:
-        self.failed += error is not None
-        if self.enabled:
-            last = f"[red]failed {run}[/red]" if error else run
-            self._p.update(self._t, advance=1, last=last)
-
-    def __exit__(self, *exc) -> None:
-        if self.enabled:
-            self._p.__exit__(*exc)
 
 
 # --- the table --------------------------------------------------------------------------------

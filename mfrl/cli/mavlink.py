@@ -119,7 +119,7 @@ def sitl(
             speed=wind,
             direction_deg=wind_direction,
             gust_amplitude=gusts,
-            gust_rate=0.05 if gusts > 0 else 0.0,
+            gust_rate=WindParams.gust_rate if gusts > 0 else 0.0,
             turbulence=turbulence,
             altitude=sc.altitude,
         )
@@ -174,12 +174,12 @@ def fly(connect, config_path, scene, ladder, seed, out, dry_run, allow_real_vehi
 
     Without --allow-real-vehicle this is a dry run unless the vehicle is on loopback.
     """
-    from mfrl.cli import _Progress
     from mfrl.config import load_config
     from mfrl.ladder import resolve_rungs
     from mfrl.mavlink.client import client_options, release, shared_client
     from mfrl.mavlink.preflight import FAIL, format_checklist, preflight
     from mfrl.mavlink.settings import flight_settings, with_connect
+    from mfrl.progress import learning_progress
     from mfrl.run import execute, prepare
     from mfrl.rungs.mavlink import prepare as prepare_link
     from mfrl.world.scene import load_scene
@@ -215,7 +215,8 @@ def fly(connect, config_path, scene, ladder, seed, out, dry_run, allow_real_vehi
             )
         cfg, run_dir = prepare(cfg, out)
         click.echo(f"run directory: {run_dir}")
-        with _Progress(cfg, quiet) as update:
+        bar, update = learning_progress(cfg.max_samples, cfg.ladder, enabled=not quiet)
+        with bar:
             summary = execute(cfg, run_dir, progress=update)
     finally:
         release(client)

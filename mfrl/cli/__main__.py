@@ -1,0 +1,5 @@
+"""``python -m mfrl.cli``: the ``mfrl`` command."""
+
+from mfrl.cli import main
+
+main()

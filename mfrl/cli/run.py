@@ -1,0 +1,55 @@
+"""``mfrl run``: learn a policy on the fidelity ladder and write a run directory."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from mfrl.errors import MfrlError
+
+__all__ = ["run"]
+
+
+@click.command("run")
+@click.option("--config", "config_path", type=click.Path(path_type=Path), help="TOML config.")
+@click.option("--scene", help="Scene MJCF file, or the name of a scene in scenes/.")
+@click.option("--ladder", help="Rung names, bottom first, comma-separated (e.g. grid,grid).")
+@click.option("--seed", type=int, help="Random seed.")
+@click.option("--agent", "agent_name", help="Learner (gp-mfrl, gp-single, rmax-mfrl, rmax, ...).")
+@click.option("--out", type=click.Path(path_type=Path), help="Run directory to write.")
+@click.option(
+    "--resume", type=click.Path(path_type=Path, file_okay=False), help="Continue a run directory."
+)
+@click.option("--quiet", is_flag=True, help="No progress display.")
+@click.option("--connect", help="MAVLink connection string of the mavlink rung (docs/flying.md).")
+def run(config_path, scene, ladder, seed, agent_name, out, resume, quiet, connect) -> None:
+    """Learn a policy on the fidelity ladder and write a run directory."""
+    from dataclasses import replace
+
+    from mfrl.config import load_config
+    from mfrl.mavlink.settings import with_connect
+    from mfrl.progress import learning_progress
+    from mfrl.run import execute, load_run_config, prepare
+
+    if resume is not None:
+        if any(v is not None for v in (config_path, scene, ladder, seed, agent_name, out)):
+            raise MfrlError("--resume takes the run directory's own config; drop other options")
+        cfg, run_dir = with_connect(load_run_config(resume), connect), resume
+    else:
+        cfg = load_config(config_path, scene=scene, ladder=ladder, seed=seed)
+        if agent_name is not None:  # replace() re-validates: an unknown name names agent.name
+            cfg = replace(cfg, agent=replace(cfg.agent, name=agent_name))
+        cfg, run_dir = prepare(with_connect(cfg, connect), out)
+    click.echo(f"run directory: {run_dir}")
+    bar, update = learning_progress(cfg.max_samples, cfg.ladder, enabled=not quiet)
+    with bar:
+        summary = execute(cfg, run_dir, progress=update)
+    ev = summary["eval"]
+    ratio = "n/a" if ev["path_ratio"] is None else f"{ev['path_ratio']:.2f}"
+    click.echo(
+        f"converged={summary['converged']} samples={summary['samples_per_rung']} "
+        f"switches={summary['switches']} eval: success={ev['success_rate']:.2f} "
+        f"path_ratio={ratio} wall={summary['wall_s']:.1f}s"
+    )
+    click.echo(f"summary: {run_dir / 'summary.json'}")

@@ -12,6 +12,9 @@ mean, giving the transition probabilities the planner needs.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from typing import Protocol
+
 import numpy as np
 from scipy.special import ndtr
 
@@ -27,35 +30,40 @@ def features(positions: np.ndarray, actions: np.ndarray) -> np.ndarray:
     return np.hstack([positions, ACTIONS[np.asarray(actions, dtype=np.int64).reshape(-1)]])
 
 
-class VelocityModel:
-    """One GP over velocity, pooled over every rung's samples (the thesis's model)."""
+class GPSettings(Protocol):
+    """The GP's hyperparameters and fitting options: :class:`mfrl.config.GPConfig` (whose
+    defaults are the model's; docs/config.md)."""
 
-    def __init__(
-        self,
-        length_scales=(1.0, 1.0, 0.5, 0.5),
-        signal_var: float = 1.0,
-        noise_var: float = 0.01,
-        *,
-        optimize: bool = True,
-        refit: str = "doubling",
-        restarts: int = 1,
-        max_fit_points: int = 400,
-        length_scale_bounds=((0.3, 2.0), (0.3, 2.0), (0.2, 0.7), (0.2, 0.7)),
-        signal_var_bounds=(0.25, 4.0),
-        noise_var_bounds=(1e-4, 1.0),
-        prior_mean: str = "commanded",
-        seed: int = 0,
-    ):
-        kernel = RBF(length_scales=list(length_scales), signal_var=signal_var)
-        bounds = np.log([*length_scale_bounds, signal_var_bounds, noise_var_bounds])
+    length_scales: Sequence[float]
+    signal_var: float
+    noise_var: float
+    optimize: bool
+    refit: str
+    restarts: int
+    max_fit_points: int
+    length_scale_bounds: Sequence[Sequence[float]]
+    signal_var_bounds: Sequence[float]
+    noise_var_bounds: Sequence[float]
+
+
+class VelocityModel:
+    """One GP over velocity, pooled over every rung's samples (the thesis's model).
+
+    ``gp`` holds the hyperparameters, their bounds and the fitting options (``cfg.gp``);
+    ``prior_mean`` is ``"commanded"`` or ``"zero"``.
+    """
+
+    def __init__(self, gp: GPSettings, *, prior_mean: str = "commanded", seed: int = 0):
+        kernel = RBF(length_scales=list(gp.length_scales), signal_var=gp.signal_var)
+        bounds = np.log([*gp.length_scale_bounds, gp.signal_var_bounds, gp.noise_var_bounds])
         self.gp = ExactGP(
             kernel=kernel,
-            noise_var=noise_var,
-            optimize=optimize,
-            restarts=restarts,
+            noise_var=gp.noise_var,
+            optimize=gp.optimize,
+            restarts=gp.restarts,
             seed=seed,
-            refit=refit,
-            max_fit_points=max_fit_points,
+            refit=gp.refit,
+            max_fit_points=gp.max_fit_points,
             bounds=bounds,
             maxiter=100,
         )

@@ -3,6 +3,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from mfrl.config import GPConfig
 from mfrl.core import ACTIONS, Rewards
 from mfrl.dynamics import RungModel, VelocityModel, features
 from mfrl.world.grid import OccupancyGrid
@@ -12,7 +13,7 @@ GRID = OccupancyGrid.empty((-3.5, -3.5, 3.5, 3.5), 1.0)  # 7 x 7 cells, centres 
 
 def model(**kw) -> VelocityModel:
     kw.setdefault("optimize", False)
-    return VelocityModel(**kw)
+    return VelocityModel(GPConfig(**kw))
 
 
 def test_features_are_position_and_action_direction():

@@ -98,21 +98,7 @@ class GPMFRL(Agent):
         self.top_sampled = np.zeros_like(self.initial_variance, dtype=bool)
 
     def _new_model(self, seed: int) -> VelocityModel:
-        g = self.cfg.gp
-        return VelocityModel(
-            g.length_scales,
-            g.signal_var,
-            g.noise_var,
-            optimize=g.optimize,
-            refit=g.refit,
-            restarts=g.restarts,
-            max_fit_points=g.max_fit_points,
-            length_scale_bounds=g.length_scale_bounds,
-            signal_var_bounds=g.signal_var_bounds,
-            noise_var_bounds=g.noise_var_bounds,
-            prior_mean=self.cfg.agent.prior_mean,
-            seed=seed,
-        )
+        return VelocityModel(self.cfg.gp, prior_mean=self.cfg.agent.prior_mean, seed=seed)
 
     # --- planning ----------------------------------------------------------------------------
     def _tabular(self, d: int, optimism: float | None = None) -> TabularModel:

@@ -42,6 +42,7 @@ from mfrl.core import Transition
 from mfrl.gpq.batch_gpq import BatchGPQ, collect_random
 from mfrl.gpq.config import GPQConfig, GPQRunConfig, MFRLQConfig, SensorConfig
 from mfrl.gpq.rung_gpq import RungGPQ
+from mfrl.gpq.rungs import make_mujoco, make_sim2d
 from mfrl.gpq.skill import SkillRung
 from mfrl.world.scene import load_scene
 
@@ -249,8 +250,6 @@ def top_only(
 
 def build_ladder(cfg: GPQRunConfig, seed: int) -> list[SkillRung]:
     """The GPQ-MFRL ladder of ``cfg.mfrl.ladder``; rung ``i`` costs ``10 ** i``."""
-    from mfrl.gpq.runner import make_mujoco, make_sim2d
-
     scene = load_scene(resolve_scene(cfg.mujoco.scene))
     rungs: list[SkillRung] = []
     for i, name in enumerate(cfg.mfrl.ladder):

@@ -40,10 +40,9 @@ from mfrl.gpq.batch_gpq import BatchGPQ, Dataset, QFunction, collect_random
 from mfrl.gpq.config import GPQRunConfig
 from mfrl.gpq.qlearning import QLearner
 from mfrl.gpq.rung_gpq import RungGPQ
-from mfrl.gpq.sim2d import Sim2D, world_from_scene
-from mfrl.gpq.transfer import MujocoSkillRung, fly
+from mfrl.gpq.rungs import make_mujoco, make_sim2d
+from mfrl.gpq.transfer import fly
 from mfrl.world.scene import Scene, load_scene
-from mfrl.world.wind import WindParams
 
 __all__ = ["make_mujoco", "make_sim2d", "run_gpq", "train_2d", "transfer"]
 
@@ -56,46 +55,6 @@ Progress = Callable[[str], None]
 
 def _noop(_: str) -> None:
     pass
-
-
-# --- rungs -------------------------------------------------------------------------------------
-def make_sim2d(cfg: GPQRunConfig, seed: int, scene: Scene | None = None) -> Sim2D:
-    """The 2-D rung: a random world from ``seed``, or ``scene``'s (or ``world.scene``'s)."""
-    if scene is None and cfg.world.scene:
-        scene = load_scene(resolve_scene(cfg.world.scene))
-    world = world_from_scene(scene, cfg.mujoco.level) if scene is not None else None
-    return Sim2D(cfg.task, world, world_cfg=cfg.world, seed=seed)
-
-
-def wind_params(cfg: GPQRunConfig, altitude: float) -> WindParams:
-    m = cfg.mujoco
-    return WindParams(
-        speed=m.wind_speed,
-        direction_deg=m.wind_direction_deg,
-        gust_amplitude=m.gust_amplitude,
-        gust_rate=m.gust_rate,
-        gust_duration=m.gust_duration,
-        turbulence=m.turbulence,
-        altitude=altitude,
-    )
-
-
-def make_mujoco(
-    cfg: GPQRunConfig, scene: Scene, seed: int, *, wind: bool, cost: float = 1.0
-) -> MujocoSkillRung:
-    """The quadrotor skill rung in ``scene``, in still air or in wind."""
-    m = cfg.mujoco
-    return MujocoSkillRung(
-        scene,
-        cfg.task,
-        wind=wind_params(cfg, scene.altitude) if wind else None,
-        level=m.level,
-        range_noise=m.range_noise,
-        altitude_gain=m.altitude_gain,
-        clearance=cfg.world.clearance,
-        seed=seed,
-        cost=cost,
-    )
 
 
 def _epochs(ts: list[Transition], size: int) -> tuple[list[float], int]:

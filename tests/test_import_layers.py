@@ -1,0 +1,28 @@
+"""The import-layer contracts of pyproject.toml's [tool.importlinter] hold (docs/architecture.md).
+
+A broken contract fails here with lint-imports' report: which import, on which line, breaks it.
+"""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_import_layer_contracts_hold():
+    lint = Path(sys.executable).with_name("lint-imports")
+    if not lint.exists():
+        pytest.fail(f"{lint} is missing: install the test extra (import-linter)")
+    done = subprocess.run(
+        [str(lint), "--no-cache", "--config", str(ROOT / "pyproject.toml")],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    report = done.stdout + done.stderr
+    assert done.returncode == 0, report
+    assert "0 broken" in report, report

@@ -75,15 +75,7 @@ def _mujoco_wind(scene: Scene, rc: RungConfig, seed: int) -> Rung:
     from mfrl.rungs.mujoco import MujocoWindRung
     from mfrl.world.wind import WindParams
 
-    wind = WindParams(
-        speed=rc.wind_speed,
-        direction_deg=rc.wind_direction_deg,
-        gust_amplitude=rc.gust_amplitude,
-        gust_rate=rc.gust_rate,
-        gust_duration=rc.gust_duration,
-        turbulence=rc.turbulence,
-        altitude=scene.altitude,
-    )
+    wind = WindParams.from_keys(rc, scene.altitude)
     return MujocoWindRung(scene, wind=wind, **_mujoco_kwargs(rc), seed=seed)
 
 

@@ -156,3 +156,12 @@ def test_wind_keys_reach_the_rung(scene: Scene) -> None:
 def test_bad_wind_keys_are_config_errors(key: str, value: float) -> None:
     with pytest.raises(ConfigError, match=f"rungs\\[0\\].{key}"):
         Config(ladder=["mujoco-wind"], rungs=[RungConfig(**{key: value})])
+
+
+def test_wind_params_from_a_rung_configs_keys():
+    from mfrl.config import RungConfig
+
+    assert WindParams.from_keys(RungConfig(), 1.5) == WindParams(altitude=1.5)
+    rc = RungConfig(wind_speed=5.0, wind_direction_deg=90.0, gust_rate=0.2, turbulence=0.0)
+    w = WindParams.from_keys(rc, 1.0)
+    assert (w.speed, w.direction_deg, w.gust_rate, w.turbulence) == (5.0, 90.0, 0.2, 0.0)

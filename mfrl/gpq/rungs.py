@@ -21,16 +21,8 @@ def make_sim2d(cfg: GPQRunConfig, seed: int, scene: Scene | None = None) -> Sim2
 
 
 def wind_params(cfg: GPQRunConfig, altitude: float) -> WindParams:
-    m = cfg.mujoco
-    return WindParams(
-        speed=m.wind_speed,
-        direction_deg=m.wind_direction_deg,
-        gust_amplitude=m.gust_amplitude,
-        gust_rate=m.gust_rate,
-        gust_duration=m.gust_duration,
-        turbulence=m.turbulence,
-        altitude=altitude,
-    )
+    """The wind of the ``mujoco-wind`` rung (the ``mujoco`` table's wind keys)."""
+    return WindParams.from_keys(cfg.mujoco, altitude)
 
 
 def make_mujoco(

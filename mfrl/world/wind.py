@@ -35,7 +35,8 @@ stationary distribution, so there is no warm-up transient.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
+from typing import Any
 
 import numpy as np
 from scipy.linalg import cholesky, expm, solve_continuous_lyapunov
@@ -48,6 +49,10 @@ MIN_ADVECTION = 1.0
 #: Half width of the spread of gust directions about the mean wind, rad.
 GUST_SPREAD = math.radians(45.0)
 _BLOCK = 512  # white-noise samples drawn at a time
+
+
+#: Config key of each :class:`WindParams` field whose key is not the field's name.
+CONFIG_KEYS = {"speed": "wind_speed", "direction_deg": "wind_direction_deg"}
 
 
 @dataclass(frozen=True)
@@ -70,6 +75,14 @@ class WindParams:
             raise ValueError(f"gust_duration must be > 0, got {self.gust_duration}")
         if not math.isfinite(self.direction_deg):
             raise ValueError(f"direction_deg must be finite, got {self.direction_deg}")
+
+    @classmethod
+    def from_keys(cls, keys: Any, altitude: float) -> WindParams:
+        """The parameters named by a config's wind keys (attributes ``wind_speed``,
+        ``wind_direction_deg``, ``gust_*``, ``turbulence``: a rung config, GPQ's ``mujoco``
+        table), at flight ``altitude`` m."""
+        names = [f.name for f in fields(cls) if f.name != "altitude"]
+        return cls(altitude=altitude, **{n: getattr(keys, CONFIG_KEYS.get(n, n)) for n in names})
 
 
 def dryden_params(w20: float, altitude: float) -> tuple[np.ndarray, np.ndarray]:

@@ -73,13 +73,8 @@ from mfrl.mavlink.protocol import mavlink
 from mfrl.mavlink.safety import Carrot, SafetyGate
 from mfrl.mavlink.settings import FlightSettings, flight_settings
 from mfrl.rungs.base import Rung
-from mfrl.rungs.moves import (
-    arena_mask,
-    beam_toward,
-    default_safety_distance,
-    neighbour,
-    obstacle_ahead,
-)
+from mfrl.rungs.moves import beam_toward, default_safety_distance, neighbour, obstacle_ahead
+from mfrl.world.grid import OccupancyGrid
 from mfrl.world.scene import Scene
 
 __all__ = ["ARRIVAL_FRACTION", "ARRIVAL_SPEED", "MavlinkRung"]
@@ -152,7 +147,7 @@ class MavlinkRung(Rung):
         centres = self.grid.centres()
         inside = np.array([self.fence.contains(x, y) for x, y in centres]).reshape(self.grid.shape)
         self._outside_fence = ~inside
-        self._arena = arena_mask(scene, c)
+        self._arena = OccupancyGrid.empty(scene.bounds, c).blocked
         self._pending: tuple[int, int] | None = start_cell  # type: ignore[assignment]
         self._observed = np.array(start)
         self._dry_position = np.array(start)

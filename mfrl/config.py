@@ -18,7 +18,6 @@ import tomli_w
 
 from mfrl.errors import ConfigError
 from mfrl.resources import data_dir
-from mfrl.world.wind import WindParams
 
 SCENES_DIR = data_dir("scenes")
 DEFAULT_SCENE = "four_walls"
@@ -41,13 +40,13 @@ class RungConfig:
     # MuJoCo rungs (docs/wind.md, mfrl/rungs/mujoco.py):
     safety_distance: float | Literal["auto"] = "auto"  # clearance kept ahead, m; auto: 0.35 cell
     range_noise: float = 0.025  # rangefinder noise sigma, m
-    # mujoco-wind only (defaults: the wind model's own, mfrl.world.wind.WindParams):
-    wind_speed: float = WindParams.speed  # steady wind, m/s
-    wind_direction_deg: float = WindParams.direction_deg  # blows toward, deg CCW from east (+x)
-    gust_amplitude: float = WindParams.gust_amplitude  # peak of a 1-cosine gust, m/s
-    gust_rate: float = WindParams.gust_rate  # gusts per second (Poisson)
-    gust_duration: float = WindParams.gust_duration  # length of one gust, s
-    turbulence: float = WindParams.turbulence  # Dryden W20, m/s; 7.7 (15 kt) "light"; 0: none
+    # mujoco-wind only:
+    wind_speed: float = 3.0  # steady wind, m/s
+    wind_direction_deg: float = 0.0  # direction the wind blows toward, deg CCW from east (+x)
+    gust_amplitude: float = 2.0  # peak of a 1-cosine gust, m/s
+    gust_rate: float = 0.05  # gusts per second (Poisson)
+    gust_duration: float = 2.0  # length of one gust, s
+    turbulence: float = 7.7  # Dryden W20 (wind speed at 20 ft), m/s; 15 kt = "light"; 0: none
     # mavlink only (docs/flying.md, mfrl/rungs/mavlink.py):
     connect: str = "udpin:0.0.0.0:14550"  # udpin:, udpout:, tcp:, tcpin:HOST:PORT or DEVICE,BAUD
     allow_arming: bool = False  # explicit consent to arm and fly the vehicle

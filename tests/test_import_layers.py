@@ -26,3 +26,11 @@ def test_import_layer_contracts_hold():
     report = done.stdout + done.stderr
     assert done.returncode == 0, report
     assert "0 broken" in report, report
+
+
+def test_the_command_line_starts_without_the_numerical_stack():
+    """``mfrl --help`` loads click and the command modules, not numpy, scipy or MuJoCo."""
+    code = "import sys, mfrl.cli; print(sorted({'numpy', 'scipy', 'mujoco'} & set(sys.modules)))"
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "[]"

@@ -8,6 +8,7 @@ from pathlib import Path
 import click
 
 from mfrl.errors import MfrlError
+from mfrl.world_gen import KINDS, MISLEADS
 
 
 class _Group(click.Group):
@@ -108,7 +109,7 @@ class _Progress:
 
 @main.group()
 def scene() -> None:
-    """Check and inspect scene files."""
+    """Check, inspect and generate scene files."""
 
 
 @scene.command("check")
@@ -137,6 +138,34 @@ def scene_show(file: Path, out: Path) -> None:
 
     for path in render_scene(resolve_scene(file), out):
         click.echo(str(path))
+
+
+@scene.command("generate")
+@click.argument("kind", type=click.Choice(KINDS))
+@click.option("-s", "--seed", type=click.IntRange(min=0), required=True, help="Random seed.")
+@click.option(
+    "-S",
+    "--size",
+    type=(int, int),
+    default=(21, 21),
+    show_default=True,
+    metavar="W H",
+    help="Width and height in cells of 1 m, 11 to 31.",
+)
+@click.option(
+    "-m",
+    "--mislead",
+    type=click.Choice(MISLEADS),
+    default="none",
+    show_default=True,
+    help="How the lower levels differ from the top one (docs/scenes.md).",
+)
+@click.option("-o", "--out", type=click.Path(path_type=Path, dir_okay=False), required=True)
+def scene_generate(kind: str, seed: int, size: tuple[int, int], mislead: str, out: Path) -> None:
+    """Write a generated scene: a maze, rooms and doors, a pillar forest or a long corridor."""
+    from mfrl.world_gen.generate import generate, save
+
+    click.echo(save(generate(kind, seed, size, mislead), out))
 
 
 # Commands defined in their own modules are added here, one line each.

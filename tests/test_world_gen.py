@@ -1,0 +1,240 @@
+"""Generated scenes (``mfrl scene generate``) and the frozen suite in ``scenes/suite/``."""
+
+from __future__ import annotations
+
+import os
+import re
+import shlex
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+
+from mfrl.cli import main
+from mfrl.config import SCENES_DIR
+from mfrl.errors import MfrlError
+from mfrl.render import render_scene, rendering_unavailable
+from mfrl.rungs.compose import compose
+from mfrl.scene import load_scene
+from mfrl.world_gen import KINDS
+from mfrl.world_gen.generate import generate, save
+from mfrl.world_gen.layout import Layout, add_shortcuts
+from mfrl.world_gen.mjcf import rectangles
+from mfrl.world_gen.rand import Rand
+
+SUITE = SCENES_DIR / "suite"
+SUITE_FILES = sorted(SUITE.glob("*.xml"))
+GENERATED = [(k, m) for k in KINDS for m in ("none", "shortcuts")]
+
+
+def _paths(scene) -> list[int | None]:
+    """Fewest start-goal moves at each level of a loaded scene."""
+    out = []
+    for level in range(scene.max_level + 1):
+        grid = scene.occupancy(level=level)
+        out.append(grid.shortest_path_steps(grid.cell_of(scene.start), grid.cell_of(scene.goal)))
+    return out
+
+
+def _command(path: Path) -> list[str]:
+    """The arguments (after ``mfrl``) of the command in a generated file's top comment."""
+    line = next(
+        ln for ln in path.read_text().splitlines() if ln.strip().startswith("mfrl scene generate")
+    )
+    return shlex.split(line)[1:]
+
+
+def _invoke(args: list[str]):
+    return CliRunner().invoke(main, args)
+
+
+@pytest.mark.parametrize("size", [(11, 11), (31, 31), (12, 17)], ids=lambda s: f"{s[0]}x{s[1]}")
+@pytest.mark.parametrize(("kind", "mislead"), GENERATED)
+def test_generated_scene_passes_check_and_loads_at_every_level(tmp_path, kind, mislead, size):
+    out = tmp_path / f"{kind}.xml"
+    result = _invoke(
+        ["scene", "generate", kind, "--seed", "5", "--size", *map(str, size), "--mislead", mislead,
+         "--out", str(out)]
+    )  # fmt: skip
+    assert result.exit_code == 0, result.output
+    assert result.output.startswith(f"wrote {out}: {kind} {size[0]} x {size[1]}")
+    check = _invoke(["scene", "check", str(out)])
+    assert check.exit_code == 0, check.output
+    scene = load_scene(out)
+    assert scene.occupancy().shape == size
+    assert scene.max_level == (0 if mislead == "none" else 1)
+    assert check.output.count("goal reachable in") == scene.max_level + 1
+    paths = _paths(scene)
+    assert None not in paths
+    if mislead == "shortcuts":
+        assert paths[0] < paths[1], "the lower level's route must be shorter than the top's"
+    text = out.read_text()
+    assert text.startswith("<!--") and "--" not in text.split("-->")[0][4:]
+    assert f"mfrl scene generate {kind} -s 5 -S {size[0]} {size[1]} -m {mislead}" in text
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_mujoco_rungs_compose_every_level(tmp_path, kind):
+    save(generate(kind, 2, (13, 11), "shortcuts"), tmp_path / "x.xml")
+    scene = load_scene(tmp_path / "x.xml")
+    for level in range(scene.max_level + 1):
+        model = compose(scene, level)
+        names = {model.geom(i).name for i in range(model.ngeom)}
+        assert ("gate_1" in names) == (level >= 1)
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_seed_changes_the_world(kind):
+    worlds = {
+        tuple(generate(kind, seed, (15, 15)).layout.blocked()) for seed in range(4)
+    }  # fmt: skip
+    assert len(worlds) == 4
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_same_arguments_give_the_same_bytes(kind):
+    a = generate(kind, 9, (17, 13), "shortcuts").text("a.xml")
+    b = generate(kind, 9, (17, 13), "shortcuts").text("a.xml")
+    assert a == b
+
+
+def test_output_does_not_depend_on_the_process(tmp_path):
+    """Another interpreter with another string-hash seed writes the same file."""
+    here = tmp_path / "here" / "maze.xml"
+    save(generate("maze", 4, (15, 13), "shortcuts"), here)
+    (tmp_path / "there").mkdir()
+    env = {**os.environ, "PYTHONHASHSEED": "12345"}
+    cmd = [sys.executable, "-m", "mfrl.cli", "scene", "generate", "maze", "--seed", "4",
+           "--size", "15", "13", "--mislead", "shortcuts", "--out", "maze.xml"]  # fmt: skip
+    subprocess.run(cmd, cwd=tmp_path / "there", env=env, check=True, timeout=300)
+    assert (tmp_path / "there" / "maze.xml").read_bytes() == here.read_bytes()
+
+
+def test_comment_names_the_file_not_its_folder(tmp_path):
+    save(generate("rooms", 1, (11, 11)), tmp_path / "a" / "r.xml")
+    save(generate("rooms", 1, (11, 11)), tmp_path / "b" / "r.xml")
+    assert (tmp_path / "a" / "r.xml").read_bytes() == (tmp_path / "b" / "r.xml").read_bytes()
+    assert "-o r.xml" in (tmp_path / "a" / "r.xml").read_text()
+
+
+@pytest.mark.parametrize("mislead", ["walls", "both"])
+def test_walls_only_below_are_refused_with_the_reason(tmp_path, mislead):
+    result = _invoke(["scene", "generate", "maze", "--seed", "1", "--mislead", mislead, "--out",
+                      str(tmp_path / "x.xml")])  # fmt: skip
+    assert result.exit_code == 2
+    assert "exists at every level >= N" in result.output
+    assert "[[rungs]] level" in result.output
+    assert not (tmp_path / "x.xml").exists()
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--size", "10", "21"], "must be 11 to 31 cells, got 10 x 21"),
+        (["--size", "21", "32"], "must be 11 to 31 cells, got 21 x 32"),
+        (["--out", "a--b.xml"], "cannot hold '--'"),
+    ],
+)
+def test_bad_arguments_stop_with_one_line(tmp_path, monkeypatch, args, message):
+    monkeypatch.chdir(tmp_path)
+    result = _invoke(["scene", "generate", "pillars", "--seed", "1", "--out", "x.xml", *args])
+    assert result.exit_code == 2
+    assert message in result.output
+    assert len(result.output.strip().splitlines()) == 1
+    assert not list(tmp_path.glob("*.xml"))
+
+
+def test_generate_rejects_unknown_names():
+    with pytest.raises(MfrlError, match="unknown scene kind"):
+        generate("cave", 1)
+    with pytest.raises(MfrlError, match="allowed: none, shortcuts"):
+        generate("maze", 1, mislead="some")
+
+
+def test_shortcuts_open_a_wall_or_shut_a_gap():
+    """A wall with a detour round it: opening its middle cell below is the best change."""
+    walls = {(x, 3): 0 for x in range(0, 6)}
+    lay = Layout(7, 7, (3, 0), (3, 6), walls)
+    assert lay.path_length(0) == 12
+    assert add_shortcuts(lay, Rand(0), 1) == 1
+    assert [c for c, v in lay.walls.items() if v == 1] == [(3, 3)]
+    assert (lay.path_length(0), lay.path_length(1)) == (6, 12)
+    # One gap, in a wall with a second, longer way round: a gate shuts the gap from level 1.
+    walls = {(x, 3): 0 for x in range(7) if x not in (1, 6)}
+    lay = Layout(7, 7, (1, 0), (1, 6), walls)
+    assert add_shortcuts(lay, Rand(0), 1) == 1
+    assert lay.walls[(1, 3)] == 1
+    assert (lay.path_length(0), lay.path_length(1)) == (6, 16)
+
+
+def test_rectangles_cover_exactly():
+    cells = {(0, 0), (1, 0), (2, 0), (2, 1), (2, 2), (5, 5)}
+    rects = rectangles(cells)
+    covered = [(x, y) for x0, y0, x1, y1 in rects for x in range(x0, x1 + 1)
+               for y in range(y0, y1 + 1)]  # fmt: skip
+    assert sorted(covered) == sorted(cells) and len(rects) == 3
+
+
+def test_rand_repeats_known_draws():
+    r = Rand(7)
+    draws = [r.randint(0, 9) for _ in range(8)]
+    assert draws == [int(x * 10) for x in _python_random(7, 8)]
+    items = list(range(5))
+    Rand(3).shuffle(items)
+    assert sorted(items) == list(range(5))
+
+
+def _python_random(seed: int, n: int) -> list[float]:
+    import random
+
+    r = random.Random(seed)
+    return [r.random() for _ in range(n)]
+
+
+@pytest.mark.skipif(rendering_unavailable() is not None, reason="no offscreen GL")
+def test_generated_scene_renders(tmp_path):
+    path = tmp_path / "rooms.xml"
+    save(generate("rooms", 3, (11, 11), "shortcuts"), path)
+    pngs = render_scene(path, tmp_path / "png")
+    assert [p.name for p in pngs] == ["rooms_levels.png", "rooms_perspective.png"]
+    assert all(p.stat().st_size > 1000 for p in pngs)
+
+
+# --- the frozen suite -------------------------------------------------------------------------
+def test_suite_spans_sizes_kinds_and_misleads():
+    assert len(SUITE_FILES) >= 16
+    specs = [_command(f) for f in SUITE_FILES]
+    sizes = {(int(a[6]), int(a[7])) for a in specs}
+    assert (11, 11) in sizes and (31, 31) in sizes
+    assert all(11 <= w <= 31 and 11 <= h <= 31 for w, h in sizes)
+    assert {a[2] for a in specs} == set(KINDS)
+    assert {a[9] for a in specs} == {"none", "shortcuts"}
+
+
+@pytest.mark.parametrize("path", SUITE_FILES, ids=lambda p: p.stem)
+def test_suite_file_is_what_its_command_writes(tmp_path, monkeypatch, path):
+    args = _command(path)
+    assert args[-1] == path.name
+    monkeypatch.chdir(tmp_path)  # the command names the file only: it writes here
+    result = _invoke(args)
+    assert result.exit_code == 0, result.output
+    assert (tmp_path / path.name).read_bytes() == path.read_bytes(), (
+        f"{path.name} differs from what its command writes now: regenerate the suite "
+        "(scenes/suite/README.md) if the generator changed on purpose"
+    )
+
+
+def test_suite_readme_table_matches_the_files():
+    readme = (SUITE / "README.md").read_text()
+    rows = set(re.findall(r"^\| \[`[^`]+`\].*\|$", readme, flags=re.M))
+    expected = set()
+    for path in SUITE_FILES:
+        a = _command(path)
+        scene = load_scene(path)
+        paths = " / ".join(str(p) for p in _paths(scene))
+        expected.add(
+            f"| [`{path.name}`]({path.name}) | {a[2]} | {a[6]} x {a[7]} | {a[9]} | {paths} |"
+        )
+    assert rows == expected, "\n".join(sorted(expected))

@@ -23,7 +23,7 @@ from mfrl.world_gen.layout import Layout, add_shortcuts
 from mfrl.world_gen.mjcf import scene_xml
 from mfrl.world_gen.rand import Rand
 
-__all__ = ["Generated", "command", "generate", "save"]
+__all__ = ["Generated", "check", "command", "generate", "save"]
 
 _BUILDERS: dict[str, Callable[[int, int, Rand], Layout]] = {
     "maze": maze.build,
@@ -37,7 +37,8 @@ _TITLES = {
     "pillars": "A pillar forest: cylinders over one cell or a 2 x 2 block, some in hedgerows",
     "corridor": "Long corridors: one corridor winding back and forth, baffles where it is wide",
 }
-#: Layouts tried before a seed is given up (a kind whose level-0 path no opening shortens).
+#: Layouts tried for ``shortcuts`` before a seed is given up: a layout whose shortest path no
+#: single opening or gate lengthens (say, a straight run across a sparse forest) is drawn again.
 ATTEMPTS = 50
 
 
@@ -54,7 +55,10 @@ class Generated:
     @property
     def paths(self) -> tuple[int, ...]:
         """Fewest start-goal moves at each level, level 0 first."""
-        return tuple(self.layout.path_length(lvl) or 0 for lvl in range(self.layout.max_level + 1))
+        paths = [self.layout.path_length(lvl) for lvl in range(self.layout.max_level + 1)]
+        if None in paths:  # the builders keep the goal reachable; the loader checks it again
+            raise RuntimeError(f"{self.kind} seed {self.seed}: goal cut off at some level")
+        return tuple(p for p in paths if p is not None)
 
     def text(self, name: str) -> str:
         """The scene file, whose comment regenerates it as the file ``name``."""

@@ -9,6 +9,8 @@ corridor, the goal at the far end of the last.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 from mfrl.world_gen.layout import Cell, Layout, split_bands
 from mfrl.world_gen.rand import Rand
 
@@ -46,7 +48,14 @@ def build(width: int, height: int, rng: Rand) -> Layout:
     return Layout(width, height, cell(start_t, 0), cell(goal_t, a_last), walls)
 
 
-def _baffles(walls: dict[Cell, int], cell, length: int, a0: int, aw: int, rng: Rand) -> None:
+def _baffles(
+    walls: dict[Cell, int],
+    cell: Callable[[int, int], Cell],
+    length: int,
+    a0: int,
+    aw: int,
+    rng: Rand,
+) -> None:
     """Stubs across a corridor ``aw`` cells wide from cell ``a0``, each from one side and
     leaving one cell to pass, never beside another stub or near the corridor's ends."""
     used: set[int] = set()

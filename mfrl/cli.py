@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import sys
+import warnings
+from contextlib import contextmanager
 from pathlib import Path
 
 import click
@@ -57,8 +59,9 @@ def run(config_path, scene, ladder, seed, agent_name, out, resume, quiet, connec
             cfg = replace(cfg, agent=replace(cfg.agent, name=agent_name))
         cfg, run_dir = prepare(with_connect(cfg, connect), out)
     click.echo(f"run directory: {run_dir}")
-    with _Progress(cfg, quiet) as update:
-        summary = execute(cfg, run_dir, progress=update)
+    bar = _Progress(cfg, quiet)
+    with bar as update, _warnings_as_lines():
+        summary = execute(cfg, run_dir, progress=update, replay_progress=bar.replay)
     ev = summary["eval"]
     ratio = "n/a" if ev["path_ratio"] is None else f"{ev['path_ratio']:.2f}"
     click.echo(
@@ -70,11 +73,15 @@ def run(config_path, scene, ladder, seed, agent_name, out, resume, quiet, connec
 
 
 class _Progress:
-    """A rich progress bar over the sample budget: rung, samples per rung, switches."""
+    """A rich progress bar over the sample budget: the log being replayed, then the rung,
+    samples per rung, switches. Entering it gives the per-sample callback (None if ``quiet``);
+    ``replay`` is the replay callback."""
 
     def __init__(self, cfg, quiet: bool):
         self.cfg = cfg
         self.quiet = quiet
+        self.update = None
+        self.replay = None
 
     def __enter__(self):
         if self.quiet:
@@ -90,20 +97,38 @@ class _Progress:
         )
         self._bar.__enter__()
         self._task = self._bar.add_task("learning", total=self.cfg.max_samples, status="")
+        self.update = self._update
+        self.replay = self._replay
+        return self.update
+
+    def _replay(self, done: int, total: int) -> None:
+        self._bar.update(self._task, completed=done, description=f"replaying {total} samples")
+
+    def _update(self, agent) -> None:
         names = self.cfg.ladder
-
-        def update(agent) -> None:
-            status = (
-                f"rung {agent.d} ({names[agent.d]})  per rung {agent.samples_per_rung}  "
-                f"switches {len(agent.switches)}  episodes {agent.episodes}"
-            )
-            self._bar.update(self._task, completed=agent.n_samples, status=status)
-
-        return update
+        status = (
+            f"rung {agent.d} ({names[agent.d]})  per rung {agent.samples_per_rung}  "
+            f"switches {len(agent.switches)}  episodes {agent.episodes}"
+        )
+        self._bar.update(
+            self._task, completed=agent.n_samples, status=status, description="learning"
+        )
 
     def __exit__(self, *exc):
         if not self.quiet:
             self._bar.__exit__(*exc)
+
+
+@contextmanager
+def _warnings_as_lines():
+    """Show warnings (e.g. a torn log line dropped) as ``warning: ...`` lines."""
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        click.secho(f"warning: {message}", fg="yellow", err=True)
+
+    with warnings.catch_warnings():
+        warnings.showwarning = show
+        yield
 
 
 @main.group()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import click
@@ -43,15 +44,24 @@ def sweep(sweep_file, out, workers, ray_address, quiet, no_plots, table_only) ->
     out = out or Path("sweeps") / spec.name
     workers = workers or os.cpu_count() or 1
     click.echo(f"sweep {spec.name}: {spec.n_runs} runs -> {out}")
-    result = run_sweep(
-        spec,
-        out,
-        workers=workers,
-        ray_address=ray_address,
-        progress=not quiet,
-        plots=not no_plots,
-        run=not table_only,
-    )
+    try:
+        result = run_sweep(
+            spec,
+            out,
+            workers=workers,
+            ray_address=ray_address,
+            progress=not quiet,
+            plots=not no_plots,
+            run=not table_only,
+        )
+    except KeyboardInterrupt:
+        click.secho(
+            "interrupted: queued runs cancelled, running runs stopped; "
+            "start the sweep again to resume them",
+            fg="red",
+            err=True,
+        )
+        sys.exit(130)
     minutes = result.seconds / 60
     rate = result.ran / minutes if minutes > 0 else float("nan")
     click.echo(

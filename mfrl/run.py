@@ -1,7 +1,10 @@
 """One learning run: build the ladder, learn, evaluate, and write the run directory.
 
 The run directory holds ``config.toml`` (the resolved configuration), ``samples.jsonl`` (the
-append-only sample log), ``summary.json`` (documented in docs/run-directory.md) and PNG plots.
+append-only sample log), ``log_config.json`` (what the log was made with), ``summary.json``
+(documented in docs/run-directory.md), PNG plots and ``run.lock``: one writer holds the directory
+from :func:`prepare` (or the start of :func:`execute`, when resuming) until :func:`execute`
+returns, and any other is refused (:mod:`mfrl.rundir_lock`).
 """
 
 from __future__ import annotations
@@ -19,18 +22,33 @@ from mfrl.config import Config, load_config
 from mfrl.errors import MfrlError
 from mfrl.evaluate import rollout
 from mfrl.ladder import Ladder, make_rung, resolve_rungs
+from mfrl.rundir_lock import acquire, claim, park
 from mfrl.rungs.base import Rung
-from mfrl.runlog import RunLog, read_samples
+from mfrl.runlog import (
+    RunLog,
+    check_log_record,
+    count_lines,
+    log_record,
+    read_samples,
+    repair_log,
+    write_log_record,
+    writes_to,
+)
 from mfrl.scene import load_scene
 
 CONFIG_FILE = "config.toml"
 SAMPLES_FILE = "samples.jsonl"
 SUMMARY_FILE = "summary.json"
 CURVE_FILE = "curve.jsonl"
+LOG_CONFIG_FILE = "log_config.json"
 #: A learning-curve point counts as a success at this evaluation success rate.
 SUCCESS_RATE = 0.95
 
 Progress = Callable[[Agent], None]
+#: Called while a log is replayed: (samples replayed, samples in the log).
+ReplayProgress = Callable[[int, int], None]
+#: Replay progress is reported every this many samples (and at the last).
+REPLAY_REPORT_EVERY = 25
 
 
 def default_run_dir(cfg: Config) -> Path:
@@ -39,17 +57,36 @@ def default_run_dir(cfg: Config) -> Path:
 
 
 def prepare(cfg: Config, out: Path | None) -> tuple[Config, Path]:
-    """Resolve the config (scene path, every rung's parameters) and create the run directory."""
+    """Resolve the config (scene path, every rung's parameters), create the run directory and
+    take its lock, which :func:`execute` takes over (:func:`mfrl.rundir_lock.release` gives it up
+    without executing). A directory another writer holds is refused naming its pid and host."""
+    cfg = resolve_config(cfg)
+    out = out or default_run_dir(cfg)
+    lock = acquire(out)
+    try:
+        start_run_dir(cfg, out)
+    except BaseException:
+        lock.release()
+        raise
+    park(lock)
+    return cfg, out
+
+
+def resolve_config(cfg: Config) -> Config:
+    """The config with its scene path made absolute and every rung's ``auto`` resolved."""
     scene_path = cfg.scene_path().resolve()
     scene = load_scene(scene_path)
-    resolved = resolve_rungs(cfg, scene)
-    cfg = replace(cfg, scene=str(scene_path), rungs=resolved)
-    out = out or default_run_dir(cfg)
+    return replace(cfg, scene=str(scene_path), rungs=resolve_rungs(cfg, scene))
+
+
+def start_run_dir(cfg: Config, out: Path) -> None:
+    """Write a new run's ``config.toml`` and log record into ``out``, which the caller holds;
+    a directory with a sample log is refused (it is continued with ``--resume``)."""
     if (out / SAMPLES_FILE).exists():
         raise MfrlError(f"{out} already holds a run; continue it with --resume {out}")
-    out.mkdir(parents=True, exist_ok=True)
-    (out / CONFIG_FILE).write_text(cfg.to_toml())
-    return cfg, out
+    with writes_to(out / CONFIG_FILE):
+        (out / CONFIG_FILE).write_text(cfg.to_toml())
+    write_log_record(out / LOG_CONFIG_FILE, log_record(cfg.to_dict(), cfg.scene_path()))
 
 
 def load_run_config(run_dir: Path) -> Config:
@@ -60,22 +97,43 @@ def load_run_config(run_dir: Path) -> Config:
 
 
 def execute(
-    cfg: Config, run_dir: Path, *, progress: Progress | None = None, plots: bool = True
+    cfg: Config,
+    run_dir: Path,
+    *,
+    progress: Progress | None = None,
+    plots: bool = True,
+    replay_progress: ReplayProgress | None = None,
 ) -> dict[str, Any]:
     """Learn (continuing the run directory's log if it has one), evaluate, write the summary
-    (and the PNGs, unless ``plots`` is false: sweeps draw their own)."""
+    (and the PNGs, unless ``plots`` is false: sweeps draw their own).
+
+    The run directory is held for the whole call (the lock :func:`prepare` took, or a fresh
+    one); a log made with another config, or one whose lines are not its samples in order, is
+    refused with one line."""
+    with claim(run_dir):
+        return _execute(cfg, run_dir, progress, plots, replay_progress)
+
+
+def _execute(
+    cfg: Config,
+    run_dir: Path,
+    progress: Progress | None,
+    plots: bool,
+    replay_progress: ReplayProgress | None,
+) -> dict[str, Any]:
     t0 = time.perf_counter()
+    log_path = run_dir / SAMPLES_FILE
     scene = load_scene(cfg.scene_path())
+    check_config(cfg, run_dir)
     ladder = Ladder.build(cfg, scene, cfg.rungs)
     agent = make_agent(cfg, ladder, cfg.rungs)
-    replayed = 0
-    for sample in read_samples(run_dir / SAMPLES_FILE):
-        agent.observe(sample, live=False)
-        replayed += 1
+    with writes_to(log_path):
+        repair_log(log_path)
+    replayed = replay(agent, log_path, replay_progress)
     top = len(cfg.ladder) - 1
     curve = Curve(cfg, scene, run_dir / CURVE_FILE) if cfg.eval.curve_every else None
     try:
-        with RunLog(run_dir / SAMPLES_FILE) as log:
+        with RunLog(log_path) as log:
             if curve:
                 curve.maybe_record(agent)
             while not agent.done():
@@ -105,14 +163,46 @@ def execute(
     if curve:
         summary["curve"] = curve.finish(agent, result.to_dict())
     summary["wall_s"] = round(time.perf_counter() - t0, 3)
-    (run_dir / SUMMARY_FILE).write_text(json.dumps(summary, indent=2) + "\n")
+    write_summary(run_dir, summary)
     if plots:
         from mfrl.plots import plot_run  # matplotlib only once learning is over
 
-        summary["plots"] = plot_run(run_dir, agent, policy)
-        (run_dir / SUMMARY_FILE).write_text(json.dumps(summary, indent=2) + "\n")
+        with writes_to(run_dir):
+            summary["plots"] = plot_run(run_dir, agent, policy)
+        write_summary(run_dir, summary)
     ladder.close()
     return summary
+
+
+def check_config(cfg: Config, run_dir: Path) -> None:
+    """Refuse to continue a log made with another config (or scene file); record the config
+    of a log that is new (or predates the record)."""
+    record = log_record(cfg.to_dict(), cfg.scene_path())
+    path = run_dir / LOG_CONFIG_FILE
+    with writes_to(run_dir / SAMPLES_FILE, "read"):
+        logged = count_lines(run_dir / SAMPLES_FILE)
+    if path.exists() and logged > 0:
+        check_log_record(path, record, run_dir / SAMPLES_FILE)
+    else:
+        write_log_record(path, record)
+
+
+def replay(agent: Agent, log_path: Path, progress: ReplayProgress | None = None) -> int:
+    """Feed a log's samples to the agent (checked line by line); return how many."""
+    with writes_to(log_path, "read"):
+        total = count_lines(log_path)
+    n = 0
+    for sample in read_samples(log_path, n_rungs=len(agent.ladder), strict=True):
+        agent.observe(sample, live=False)
+        n += 1
+        if progress and (n % REPLAY_REPORT_EVERY == 0 or n == total):
+            progress(n, total)
+    return n
+
+
+def write_summary(run_dir: Path, summary: dict[str, Any]) -> None:
+    with writes_to(run_dir / SUMMARY_FILE):
+        (run_dir / SUMMARY_FILE).write_text(json.dumps(summary, indent=2) + "\n")
 
 
 def build_summary(
@@ -155,11 +245,11 @@ class Curve:
         self.cfg = cfg
         self.path = path
         self.every = cfg.eval.curve_every
-        lines = path.read_text().splitlines() if path.exists() else []
-        self.points = [json.loads(x) for x in lines if x.strip()]
-        if any(p.get("final") for p in self.points):  # a finished run evaluated again
+        self.points = read_curve(path)
+        if any(p.get("final") for p in self.points) or _torn(path):  # evaluated again; killed
             self.points = [p for p in self.points if not p.get("final")]
-            path.write_text("".join(json.dumps(p) + "\n" for p in self.points))
+            with writes_to(path):
+                path.write_text("".join(json.dumps(p) + "\n" for p in self.points))
         last = self.points[-1]["top_samples"] if self.points else 0
         self.next = (last // self.every + 1) * self.every
         self.seconds = 0.0  # spent evaluating (not learning)
@@ -187,7 +277,7 @@ class Curve:
 
     def _write(self, point: dict[str, Any]) -> None:
         self.points.append(point)
-        with open(self.path, "a", encoding="utf-8") as fh:
+        with writes_to(self.path), open(self.path, "a", encoding="utf-8") as fh:
             fh.write(json.dumps(point) + "\n")
 
     def finish(self, agent: Agent, evaluation: dict[str, Any]) -> dict[str, Any]:
@@ -209,6 +299,28 @@ class Curve:
         if self.rung is not None:
             self.rung.close()
             self.rung = None
+
+
+def read_curve(path: Path) -> list[dict[str, Any]]:
+    """The points of ``curve.jsonl`` (a torn last line, from a killed run, is skipped)."""
+    lines = path.read_text().splitlines(keepends=True) if path.exists() else []
+    if lines and _torn(path):
+        lines = lines[:-1]
+    return [json.loads(x) for x in lines if x.strip()]
+
+
+def _torn(path: Path) -> bool:
+    """Whether the last line of ``path`` was cut short (no newline, or not JSON)."""
+    if not path.exists():
+        return False
+    lines = path.read_text().splitlines(keepends=True)
+    if not lines:
+        return False
+    try:
+        json.loads(lines[-1])
+    except ValueError:
+        return True
+    return not lines[-1].endswith("\n")
 
 
 def greedy_policy(agent: Agent) -> Any:

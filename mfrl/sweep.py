@@ -14,7 +14,10 @@ import copy
 import itertools
 import json
 import math
+import os
 import re
+import signal
+import sys
 import time
 import tomllib
 import warnings
@@ -27,6 +30,8 @@ import numpy as np
 
 from mfrl.config import Config, from_dict
 from mfrl.errors import ConfigError, MfrlError
+from mfrl.rundir_lock import SWEEP_LOCK, acquire, park
+from mfrl.runlog import writes_to
 
 SWEEP_KEYS = ("name", "base", "config", "agents", "vary", "seeds")
 RESULTS = "results"  # results.parquet, results.csv
@@ -334,17 +339,34 @@ def _fmt(v: Any) -> str:
 
 
 def run_one(spec: dict[str, Any]) -> dict[str, Any]:
-    """Run (or resume) one run in its directory; return its summary and learning curve."""
-    from mfrl.run import SAMPLES_FILE, SUMMARY_FILE, execute, load_run_config, prepare
+    """Run (or resume) one run in its directory, holding it throughout (a directory another
+    writer holds is refused); return its summary and learning curve."""
+    from mfrl.run import (
+        SAMPLES_FILE,
+        SUMMARY_FILE,
+        execute,
+        load_run_config,
+        resolve_config,
+        start_run_dir,
+    )
 
     run_dir = Path(spec["dir"])
-    check_spec(run_dir, spec["config"])
-    if not (run_dir / SUMMARY_FILE).exists():
+    lock = acquire(run_dir)
+    try:
+        check_spec(run_dir, spec["config"])
+        if (run_dir / SUMMARY_FILE).exists():
+            lock.release()
+            return read_result(run_dir)
         if (run_dir / SAMPLES_FILE).exists():  # interrupted: continue its log
             cfg = load_run_config(run_dir)
         else:
-            cfg, run_dir = prepare(from_dict(Config, spec["config"], ""), run_dir)
-        execute(cfg, run_dir, plots=False)
+            cfg = resolve_config(from_dict(Config, spec["config"], ""))
+            start_run_dir(cfg, run_dir)
+    except BaseException:
+        lock.release()
+        raise
+    park(lock)  # execute takes it over and releases it
+    execute(cfg, run_dir, plots=False)
     return read_result(run_dir)
 
 
@@ -359,17 +381,15 @@ def check_spec(run_dir: Path, config: dict[str, Any]) -> None:
                 "use another --out (or remove the directory)"
             )
         return
-    run_dir.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(config, indent=1, sort_keys=True) + "\n")
+    with writes_to(path):
+        run_dir.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(config, indent=1, sort_keys=True) + "\n")
 
 
 def read_result(run_dir: Path) -> dict[str, Any]:
-    from mfrl.run import CURVE_FILE, SUMMARY_FILE
+    from mfrl.run import CURVE_FILE, SUMMARY_FILE, read_curve
 
-    curve_path = run_dir / CURVE_FILE
-    curve = []
-    if curve_path.exists():
-        curve = [json.loads(x) for x in curve_path.read_text().splitlines() if x.strip()]
+    curve = read_curve(run_dir / CURVE_FILE)
     return {"summary": json.loads((run_dir / SUMMARY_FILE).read_text()), "curve": curve}
 
 
@@ -395,11 +415,32 @@ def run_sweep(
     run: bool = True,
 ) -> SweepResult:
     """Run every run of ``sweep`` not finished yet under ``out``; write the table and plots
-    (with ``run`` false: only the table and plots of the runs finished so far)."""
+    (with ``run`` false: only the table and plots of the runs finished so far). A running sweep
+    holds ``out`` (``sweep.lock``): a second one on the same directory is refused. Ctrl-C stops
+    it: queued runs never start, and running ones stop (starting the sweep again resumes them)."""
+    if not run:
+        with writes_to(out):
+            out.mkdir(parents=True, exist_ok=True)
+        return _sweep(sweep, out, workers, ray_address, progress, plots, run)
+    lock = acquire(out, SWEEP_LOCK)
+    try:
+        return _sweep(sweep, out, workers, ray_address, progress, plots, run)
+    finally:
+        lock.release()
+
+
+def _sweep(
+    sweep: Sweep,
+    out: Path,
+    workers: int,
+    ray_address: str | None,
+    progress: bool,
+    plots: bool,
+    run: bool,
+) -> SweepResult:
     from mfrl.run import SUMMARY_FILE
 
     t0 = time.perf_counter()
-    out.mkdir(parents=True, exist_ok=True)
     specs = sweep.runs()
     dirs = {s.id: out / RUNS_DIR / s.id for s in specs}
     done = {}
@@ -452,8 +493,10 @@ def _persist(run_dir: Path, result: dict[str, Any]) -> None:
     run directory on another machine)."""
     from mfrl.run import CURVE_FILE, SUMMARY_FILE
 
-    run_dir.mkdir(parents=True, exist_ok=True)
-    if not (run_dir / SUMMARY_FILE).exists():
+    if (run_dir / SUMMARY_FILE).exists():
+        return
+    with writes_to(run_dir):
+        run_dir.mkdir(parents=True, exist_ok=True)
         if result["curve"] and not (run_dir / CURVE_FILE).exists():
             lines = "".join(json.dumps(p) + "\n" for p in result["curve"])
             (run_dir / CURVE_FILE).write_text(lines)
@@ -464,16 +507,72 @@ Finished = Callable[[str, "dict[str, Any] | None", "str | None"], None]
 
 
 def _run_pool(payload: list[dict[str, Any]], workers: int, finished: Finished) -> None:
+    """Runs on ``workers`` processes that die with this one. If this process is interrupted
+    (Ctrl-C), runs that have not started never do, and the workers are stopped."""
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
-    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+    pool = ProcessPoolExecutor(
+        max_workers=workers,
+        mp_context=mp.get_context("spawn"),
+        initializer=worker_init,
+        initargs=(os.getpid(),),
+    )
+    try:
         futures = {pool.submit(_run_one_portably, p): p["id"] for p in payload}
         for fut in as_completed(futures):
             try:
                 finished(futures[fut], fut.result(), None)
             except Exception as e:
                 finished(futures[fut], None, _describe(e))
+    except BaseException:
+        _stop_pool(pool)
+        raise
+    pool.shutdown(wait=True)
+
+
+def worker_init(driver: int) -> None:
+    """A pool worker: Ctrl-C is the driver's to handle, and the worker dies with the driver
+    (even one killed with SIGKILL), so no orphan goes on writing a run directory."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    die_with_parent()
+    if os.getppid() != driver:  # the driver died before the worker could ask
+        os._exit(1)
+
+
+def die_with_parent() -> None:
+    """Have the kernel SIGKILL this process when its parent ends (Linux); elsewhere, a thread
+    that ends it once it has been orphaned."""
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        pr_set_pdeathsig = 1
+        if libc.prctl(pr_set_pdeathsig, int(signal.SIGKILL), 0, 0, 0) == 0:
+            return
+    import threading
+
+    parent = os.getppid()
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="die-with-parent", daemon=True).start()
+
+
+def _stop_pool(pool: Any) -> None:
+    """Cancel the runs not started and end the workers (they may hold a queued run already)."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        p.terminate()
+    for p in procs:
+        p.join(timeout=10)
+        if p.is_alive():
+            p.kill()
+            p.join(timeout=10)
 
 
 class RunFailedError(Exception):
@@ -512,15 +611,20 @@ def _run_ray(payload: list[dict[str, Any]], address: str, workers: int, finished
     try:
         task = ray.remote(num_cpus=1, max_retries=0)(_run_one_portably)
         pending = {task.remote(p): p["id"] for p in payload}
-        while pending:
-            ready, _ = ray.wait(list(pending), num_returns=1)
-            for ref in ready:
-                run = pending.pop(ref)
-                try:
-                    finished(run, ray.get(ref), None)
-                except Exception as e:  # Ray wraps the task's error
-                    cause = getattr(e, "cause", None)
-                    finished(run, None, _describe(cause if cause is not None else e))
+        try:
+            while pending:
+                ready, _ = ray.wait(list(pending), num_returns=1)
+                for ref in ready:
+                    run = pending.pop(ref)
+                    try:
+                        finished(run, ray.get(ref), None)
+                    except Exception as e:  # Ray wraps the task's error
+                        cause = getattr(e, "cause", None)
+                        finished(run, None, _describe(cause if cause is not None else e))
+        except BaseException:  # Ctrl-C: queued tasks never start, running ones stop
+            for ref in pending:
+                ray.cancel(ref, force=True)
+            raise
     finally:
         ray.shutdown()
 

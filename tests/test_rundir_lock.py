@@ -56,9 +56,8 @@ def test_one_process_holds_a_directory_once(tmp_path):
     lock = acquire(tmp_path)
     with pytest.raises(DirectoryBusyError, match=f"pid {os.getpid()} .*this process"):
         acquire(tmp_path)
-    with pytest.raises(DirectoryBusyError):  # an active lock cannot be claimed either
-        with claim(tmp_path):
-            pass
+    with pytest.raises(DirectoryBusyError), claim(tmp_path):  # nor claimed while active
+        pass
     lock.release()
     lock.release()  # idempotent
     assert holder(tmp_path) is None

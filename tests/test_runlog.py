@@ -110,7 +110,7 @@ def test_strict_reading_refuses_even_a_torn_last_line(tmp_path):
     path = tmp_path / "samples.jsonl"
     write_lines(path, [line(0), '{"i": 1'])
     assert [s.i for s in read_samples(path)] == [0]
-    with pytest.raises(LogError, match="samples.jsonl:2: .*no newline"):
+    with pytest.raises(LogError, match=r"samples\.jsonl:2: .*no newline"):
         list(read_samples(path, strict=True))
 
 

@@ -268,6 +268,8 @@ def check_log_record(path: str | Path, record: dict[str, Any], log: str | Path) 
             )
         return
     diffs = config_diff(old.get("config", {}), record["config"])
+    if not diffs and "config" in old:  # equal values written differently (1 and 1.0)
+        return
     shown = ", ".join(f"{k} {a!r} -> {b!r}" for k, a, b in diffs[:3])
     more = f" (+{len(diffs) - 3} more)" if len(diffs) > 3 else ""
     raise ConfigMismatchError(

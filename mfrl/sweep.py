@@ -563,7 +563,8 @@ def die_with_parent() -> None:
 
 
 def _stop_pool(pool: Any) -> None:
-    """Cancel the runs not started and end the workers (they may hold a queued run already)."""
+    """Cancel the runs not started and end the workers (they may hold a queued run already).
+    The executor has no public way to end its workers before Python 3.14, hence ``_processes``."""
     procs = list((getattr(pool, "_processes", None) or {}).values())
     pool.shutdown(wait=False, cancel_futures=True)
     for p in procs:

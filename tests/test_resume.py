@@ -201,3 +201,20 @@ def test_a_full_disk_is_one_line(run_dir):
     assert r.exit_code == 2, r.output
     assert f"error: cannot write {run_dir / 'summary.json'}: No space left on device" in r.output
     assert "Traceback" not in r.output
+
+
+def test_a_torn_last_learning_curve_point_is_dropped(tmp_path):
+    (tmp_path / "tiny.xml").write_text(scene_xml("", half=2.5, model="tiny"))
+    (tmp_path / "run.toml").write_text(
+        CONFIG.replace("tiny.xml", str(tmp_path / "tiny.xml"))
+        + "curve_every = 10\ncurve_episodes = 1\n"
+    )
+    cfg, run_dir = prepare(load_config(tmp_path / "run.toml"), tmp_path / "run")
+    execute(cfg, run_dir, plots=False)
+    curve = run_dir / "curve.jsonl"
+    lines = curve.read_text().splitlines(keepends=True)
+    curve.write_text("".join(lines[:3]) + lines[3][:15])  # killed while writing a point
+    r = resume(run_dir, "--quiet")
+    assert r.exit_code == 0, r.output
+    points = [json.loads(x) for x in curve.read_text().splitlines()]
+    assert [p["top_samples"] for p in points][:3] == [10, 20, 30] and points[-1]["final"]

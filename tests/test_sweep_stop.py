@@ -98,6 +98,11 @@ def end_session(proc: subprocess.Popen) -> None:
     proc.wait()
 
 
+def snapshot(out: Path) -> dict[str, tuple[int, bool]]:
+    """Each started run: its complete log lines, and whether it has finished (summary.json)."""
+    return {r: (count_lines(p), (p.parent / "summary.json").exists()) for r, p in logs(out).items()}
+
+
 @pytest.mark.timeout(900)
 def test_sigkill_of_the_driver_kills_its_workers_and_a_restart_loses_and_repeats_nothing(
     tmp_path,
@@ -111,27 +116,32 @@ def test_sigkill_of_the_driver_kills_its_workers_and_a_restart_loses_and_repeats
         assert workers
         driver.kill()  # SIGKILL: the driver runs no clean-up at all
         driver.wait()
+        at_kill = snapshot(out)
         wait_until(lambda: not any(map(running, workers)), "the workers to die", 60)
     finally:
         end_session(driver)
-    # Nothing went on after the driver died: no run finished, none started.
-    at_kill = {run: count_lines(p) for run, p in logs(out).items()}
-    assert len(at_kill) == 2 and all(n >= 30 for n in at_kill.values())
-    assert not list(out.glob("runs/*/summary.json"))
+    # Nothing went on after the driver died: no queued run started, no run went on or finished
+    # (a worker may have had one line in flight).
+    after = snapshot(out)
+    assert after.keys() == at_kill.keys()
+    for run, (lines, done) in after.items():
+        assert lines - at_kill[run][0] <= 1 and done == at_kill[run][1], run
+    unfinished = {run: lines for run, (lines, done) in after.items() if not done}
+    assert unfinished, "every started run had finished: the driver was not killed mid-run"
     restarted = start_sweep(path, out)
     try:
         stdout, stderr = restarted.communicate(timeout=800)
     finally:
         end_session(restarted)
     assert restarted.returncode == 0, stderr
-    assert "ran 4, skipped 0 finished, failed 0" in stdout
+    assert f"ran {4 - (len(after) - len(unfinished))}, " in stdout and "failed 0" in stdout
+    assert len(logs(out)) == 4
     for run, log in logs(out).items():
         ids = [json.loads(line)["i"] for line in log.read_text().splitlines()]
         assert ids == list(range(budget)), run  # continuous and unique
         summary = json.loads((log.parent / "summary.json").read_text())
         assert summary["total_samples"] == len(ids) == sum(summary["samples_per_rung"])
-        assert summary["resumed_samples"] in (at_kill.get(run, 0), at_kill.get(run, 0) - 1)
-    assert len(logs(out)) == 4
+        assert summary["resumed_samples"] == unfinished.get(run, 0), run
 
 
 @pytest.mark.timeout(600)
@@ -153,7 +163,7 @@ def test_ctrl_c_cancels_queued_runs_and_stops_the_workers(tmp_path):
 
 @pytest.mark.timeout(300)
 def test_a_second_sweep_on_one_directory_is_refused(tmp_path):
-    path, out = sweep_file(tmp_path, seeds=1, budget=5000), tmp_path / "out"
+    path, out = sweep_file(tmp_path, seeds=1, budget=10_000), tmp_path / "out"
     first = threading.Thread(
         target=run_sweep, args=(load_sweep(path), out), kwargs={"progress": False, "plots": False}
     )
@@ -165,7 +175,7 @@ def test_a_second_sweep_on_one_directory_is_refused(tmp_path):
         first.join()
     assert again.exit_code == 2, again.output
     assert again.output.splitlines()[-1].startswith(f"error: {out} is in use by pid {os.getpid()}")
-    assert count_lines(out / "runs" / "qlearning__s0" / "samples.jsonl") == 5000
+    assert count_lines(out / "runs" / "qlearning__s0" / "samples.jsonl") == 10_000
 
 
 HOLD = """

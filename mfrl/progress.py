@@ -8,9 +8,10 @@ A disabled bar shows nothing and costs nothing, so callers need no second code p
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
-__all__ = ["ProgressBar", "learning_progress"]
+__all__ = ["LearningProgress", "ProgressBar"]
 
 
 class ProgressBar:
@@ -68,12 +69,20 @@ class ProgressBar:
         return self
 
     def update(
-        self, *, completed: int | None = None, advance: int = 0, status: str | None = None
+        self,
+        *,
+        completed: int | None = None,
+        advance: int = 0,
+        status: str | None = None,
+        description: str | None = None,
     ) -> None:
-        """Set the count (``completed``) or add to it (``advance``), and the status text."""
+        """Set the count (``completed``) or add to it (``advance``); the status text and the
+        description if given."""
         self.completed = (self.completed if completed is None else completed) + advance
         if self._progress is not None:
-            fields = {} if status is None else {"status": status}
+            fields: dict[str, Any] = {} if status is None else {"status": status}
+            if description is not None:
+                fields["description"] = description
             self._progress.update(self._task, completed=self.completed, **fields)
 
     def __exit__(self, *exc: object) -> None:
@@ -82,21 +91,35 @@ class ProgressBar:
             self._progress = None
 
 
-def learning_progress(max_samples: int, ladder: list[str], enabled: bool = True):
-    """A :class:`ProgressBar` over a run's sample budget and the ``progress`` callback for
-    :func:`mfrl.run.execute` that shows the agent's rung, samples per rung, switches, episodes:
+class LearningProgress(ProgressBar):
+    """The bar over a run's sample budget: the log being replayed (a resumed run), then the
+    agent's rung, samples per rung, switches and episodes.
 
-        bar, update = learning_progress(cfg.max_samples, cfg.ladder)
-        with bar:
-            execute(cfg, run_dir, progress=update)
+        with LearningProgress(cfg.max_samples, cfg.ladder) as bar:
+            execute(cfg, run_dir, progress=bar.on_sample, replay_progress=bar.on_replay)
+
+    ``on_sample`` and ``on_replay`` are :func:`mfrl.run.execute`'s callbacks (None when the bar
+    is disabled, so a quiet run calls nothing).
     """
-    bar = ProgressBar("learning", max_samples, enabled=enabled)
 
-    def update(agent: Any) -> None:
+    def __init__(self, max_samples: int, ladder: list[str], enabled: bool = True):
+        super().__init__("learning", max_samples, enabled=enabled)
+        self.ladder = ladder
+
+    @property
+    def on_sample(self) -> Callable[[Any], None] | None:
+        return self._sample if self.enabled else None
+
+    @property
+    def on_replay(self) -> Callable[[int, int], None] | None:
+        return self._replay if self.enabled else None
+
+    def _replay(self, done: int, total: int) -> None:
+        self.update(completed=done, description=f"replaying {total} samples")
+
+    def _sample(self, agent: Any) -> None:
         status = (
-            f"rung {agent.d} ({ladder[agent.d]})  per rung {agent.samples_per_rung}  "
+            f"rung {agent.d} ({self.ladder[agent.d]})  per rung {agent.samples_per_rung}  "
             f"switches {len(agent.switches)}  episodes {agent.episodes}"
         )
-        bar.update(completed=agent.n_samples, status=status)
-
-    return bar, (update if enabled else None)
+        self.update(completed=agent.n_samples, status=status, description="learning")

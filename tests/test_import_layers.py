@@ -34,3 +34,20 @@ def test_the_command_line_starts_without_the_numerical_stack():
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == "[]"
+
+
+def test_every_module_has_a_place_in_the_contracts():
+    """A new top-level module must be placed in the layers (or named by another contract)."""
+    import pkgutil
+    import tomllib
+
+    import mfrl
+
+    contracts = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["importlinter"]
+    named = set()
+    for c in contracts["contracts"]:
+        for key in ("layers", "source_modules", "modules"):
+            for entry in c.get(key, []):
+                named |= {m.strip().split(".")[1] for m in entry.replace(":", "|").split("|")}
+    modules = {m.name for m in pkgutil.iter_modules(mfrl.__path__) if not m.name.startswith("_")}
+    assert modules - named == set()

@@ -1,7 +1,7 @@
 """The ``mfrl`` command line: one module per command group, gathered here under :func:`main`.
 
 * :mod:`mfrl.cli.run`: ``mfrl run``;
-* :mod:`mfrl.cli.scene`: ``mfrl scene check``, ``mfrl scene show``;
+* :mod:`mfrl.cli.scene`: ``mfrl scene check``, ``mfrl scene show``, ``mfrl scene generate``;
 * :mod:`mfrl.cli.sweep`: ``mfrl sweep``;
 * :mod:`mfrl.cli.mavlink`: ``mfrl sitl``, ``mfrl fly``;
 * :mod:`mfrl.cli.gpq`: ``mfrl gpq``.

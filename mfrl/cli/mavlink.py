@@ -179,7 +179,7 @@ def fly(connect, config_path, scene, ladder, seed, out, dry_run, allow_real_vehi
     from mfrl.mavlink.client import client_options, release, shared_client
     from mfrl.mavlink.preflight import FAIL, format_checklist, preflight
     from mfrl.mavlink.settings import flight_settings, with_connect
-    from mfrl.progress import learning_progress
+    from mfrl.progress import LearningProgress
     from mfrl.run import execute, prepare
     from mfrl.rungs.mavlink import prepare as prepare_link
     from mfrl.world.scene import load_scene
@@ -215,9 +215,8 @@ def fly(connect, config_path, scene, ladder, seed, out, dry_run, allow_real_vehi
             )
         cfg, run_dir = prepare(cfg, out)
         click.echo(f"run directory: {run_dir}")
-        bar, update = learning_progress(cfg.max_samples, cfg.ladder, enabled=not quiet)
-        with bar:
-            summary = execute(cfg, run_dir, progress=update)
+        with LearningProgress(cfg.max_samples, cfg.ladder, enabled=not quiet) as bar:
+            summary = execute(cfg, run_dir, progress=bar.on_sample)
     finally:
         release(client)
     ev = summary["eval"]

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+from contextlib import contextmanager
 from pathlib import Path
 
 import click
@@ -29,7 +31,7 @@ def run(config_path, scene, ladder, seed, agent_name, out, resume, quiet, connec
 
     from mfrl.config import load_config
     from mfrl.mavlink.settings import with_connect
-    from mfrl.progress import learning_progress
+    from mfrl.progress import LearningProgress
     from mfrl.run import execute, load_run_config, prepare
 
     if resume is not None:
@@ -42,9 +44,9 @@ def run(config_path, scene, ladder, seed, agent_name, out, resume, quiet, connec
             cfg = replace(cfg, agent=replace(cfg.agent, name=agent_name))
         cfg, run_dir = prepare(with_connect(cfg, connect), out)
     click.echo(f"run directory: {run_dir}")
-    bar, update = learning_progress(cfg.max_samples, cfg.ladder, enabled=not quiet)
-    with bar:
-        summary = execute(cfg, run_dir, progress=update)
+    bar = LearningProgress(cfg.max_samples, cfg.ladder, enabled=not quiet)
+    with bar, _warnings_as_lines():
+        summary = execute(cfg, run_dir, progress=bar.on_sample, replay_progress=bar.on_replay)
     ev = summary["eval"]
     ratio = "n/a" if ev["path_ratio"] is None else f"{ev['path_ratio']:.2f}"
     click.echo(
@@ -53,3 +55,15 @@ def run(config_path, scene, ladder, seed, agent_name, out, resume, quiet, connec
         f"path_ratio={ratio} wall={summary['wall_s']:.1f}s"
     )
     click.echo(f"summary: {run_dir / 'summary.json'}")
+
+
+@contextmanager
+def _warnings_as_lines():
+    """Show warnings (e.g. a torn log line dropped) as ``warning: ...`` lines."""
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        click.secho(f"warning: {message}", fg="yellow", err=True)
+
+    with warnings.catch_warnings():
+        warnings.showwarning = show
+        yield

@@ -34,7 +34,7 @@ from mfrl.runlog import (
     write_log_record,
     writes_to,
 )
-from mfrl.scene import load_scene
+from mfrl.world.scene import load_scene
 
 CONFIG_FILE = "config.toml"
 SAMPLES_FILE = "samples.jsonl"

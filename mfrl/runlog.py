@@ -21,8 +21,8 @@ from typing import IO, Any
 
 import numpy as np
 
+from mfrl.core import Transition
 from mfrl.errors import MfrlError
-from mfrl.rungs.base import Transition
 
 
 class LogError(MfrlError):

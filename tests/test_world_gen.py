@@ -16,8 +16,8 @@ from mfrl.cli import main
 from mfrl.config import SCENES_DIR
 from mfrl.errors import MfrlError
 from mfrl.render import render_scene, rendering_unavailable
-from mfrl.rungs.compose import compose
-from mfrl.scene import load_scene
+from mfrl.world.compose import compose
+from mfrl.world.scene import load_scene
 from mfrl.world_gen import KINDS
 from mfrl.world_gen.generate import generate, save
 from mfrl.world_gen.layout import Layout, add_shortcuts

@@ -3,36 +3,22 @@
 A rung is one level of the ladder: the kinematic grid, the MuJoCo quadrotor, MuJoCo with wind,
 the real vehicle over MAVLink. Agents see a rung only through this interface. States are
 continuous positions ``(x, y)`` in metres in the scene's world frame; actions are indices into
-:data:`ACTIONS`, each a move of one cell of the rung's grid. Rungs know nothing of GPs or agents.
+:data:`mfrl.core.ACTIONS`, each a move of one cell of the rung's grid. Rungs know nothing of GPs
+or agents.
 """
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from mfrl.scene import OccupancyGrid, Scene
+from mfrl.core import ACTION_NAMES, ACTIONS, N_ACTIONS, Transition, outcome
+from mfrl.world.scene import OccupancyGrid, Scene
 
-#: Action names, in index order.
-ACTION_NAMES: tuple[str, ...] = ("N", "S", "E", "W")
-#: Unit direction of each action in the world frame (x east, y north).
-ACTIONS: np.ndarray = np.array([[0.0, 1.0], [0.0, -1.0], [1.0, 0.0], [-1.0, 0.0]])
-ACTIONS.setflags(write=False)
-
-
-@dataclass(frozen=True)
-class Transition:
-    """One observed transition ``(s, a, s', r, done)`` and what the rung saw on the way."""
-
-    state: np.ndarray
-    action: int
-    next_state: np.ndarray
-    reward: float
-    done: bool
-    info: dict[str, Any] = field(default_factory=dict)
+# The actions and the transition are defined in mfrl.core; the rung interface speaks them.
+__all__ = ["ACTIONS", "ACTION_NAMES", "Rung", "Transition"]
 
 
 class Rung(ABC):
@@ -63,7 +49,7 @@ class Rung(ABC):
 
     @property
     def n_actions(self) -> int:
-        return len(ACTIONS)
+        return N_ACTIONS
 
     @property
     def goal_cell(self) -> int:
@@ -72,6 +58,27 @@ class Rung(ABC):
     @property
     def start_cell(self) -> int:
         return self.grid.flat_index(self.grid.cell_of(self.scene.start))
+
+    def at_goal(self, xy) -> bool:
+        """Whether position ``xy`` lies in the goal cell of this rung's grid."""
+        return int(self.grid.cells_of(np.asarray(xy, dtype=float))[0]) == self.goal_cell
+
+    def transition(
+        self,
+        state: np.ndarray,
+        action: int,
+        next_state: np.ndarray,
+        info: dict[str, Any],
+        *,
+        blocked: bool = False,
+        crashed: bool = False,
+    ) -> Transition:
+        """The transition of a move that ended at ``next_state``, with the reward and ``done``
+        of :func:`mfrl.core.outcome` (the goal is this rung's goal cell)."""
+        reward, done = outcome(
+            self.scene.rewards, at_goal=self.at_goal(next_state), blocked=blocked, crashed=crashed
+        )
+        return Transition(state, action, next_state, reward, done, info)
 
     @abstractmethod
     def reset(self, *, seed: int | None = None, position: np.ndarray | None = None) -> np.ndarray:

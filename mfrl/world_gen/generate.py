@@ -1,7 +1,7 @@
 """Generate a scene: build a kind's layout, apply ``--mislead``, write and check the MJCF.
 
     g = generate("rooms", seed=4, size=(21, 17), mislead="shortcuts")
-    print(save(g, "rooms.xml"))      # checked with mfrl.scene.load_scene before it is written
+    print(save(g, "rooms.xml"))      # checked with mfrl.world.scene.load_scene before it is written
 
 The same arguments give the same bytes on any machine (:mod:`mfrl.world_gen.rand`). The file's
 top comment holds the command that regenerates it, in short options because an XML comment may
@@ -141,7 +141,7 @@ def generate(
 def check(generated: Generated, path: Path) -> None:
     """Load the written scene with the scene loader (its start, goal and reachability checks)
     and compare each level's occupancy with the layout; a difference is a generator bug."""
-    from mfrl.scene import load_scene
+    from mfrl.world.scene import load_scene
 
     scene = load_scene(path)
     lay = generated.layout

@@ -1,6 +1,6 @@
 """A generated world on whole cells: wall cells and pillars, each with the level it exists from.
 
-Cells are ``(ix, iy)``, ``ix`` east and ``iy`` north, as in :mod:`mfrl.grid`; the scene writer
+Cells are ``(ix, iy)``, ``ix`` east and ``iy`` north, as in :mod:`mfrl.world.grid`; the scene writer
 places cell ``(ix, iy)`` of a ``width x height`` layout at the centre of the same cell of the
 scene's 1 m grid. Paths here are the grid's: four-connected moves between free cells.
 """

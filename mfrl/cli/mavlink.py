@@ -101,8 +101,8 @@ def sitl(
     from mfrl.mavlink.address import parse_address
     from mfrl.mavlink.protocol import load_signing_key
     from mfrl.mavlink.sitl import SitlOptions, SitlVehicle
-    from mfrl.rungs.wind import WindParams
-    from mfrl.scene import load_scene
+    from mfrl.world.scene import load_scene
+    from mfrl.world.wind import WindParams
 
     try:
         parse_address(connect)
@@ -119,7 +119,7 @@ def sitl(
             speed=wind,
             direction_deg=wind_direction,
             gust_amplitude=gusts,
-            gust_rate=0.05 if gusts > 0 else 0.0,
+            gust_rate=WindParams.gust_rate if gusts > 0 else 0.0,
             turbulence=turbulence,
             altitude=sc.altitude,
         )
@@ -174,15 +174,15 @@ def fly(connect, config_path, scene, ladder, seed, out, dry_run, allow_real_vehi
 
     Without --allow-real-vehicle this is a dry run unless the vehicle is on loopback.
     """
-    from mfrl.cli import _Progress
     from mfrl.config import load_config
     from mfrl.ladder import resolve_rungs
     from mfrl.mavlink.client import client_options, release, shared_client
     from mfrl.mavlink.preflight import FAIL, format_checklist, preflight
     from mfrl.mavlink.settings import flight_settings, with_connect
+    from mfrl.progress import LearningProgress
     from mfrl.run import execute, prepare
     from mfrl.rungs.mavlink import prepare as prepare_link
-    from mfrl.scene import load_scene
+    from mfrl.world.scene import load_scene
 
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(message)s", stream=sys.stderr)
     cfg = load_config(config_path, scene=scene, ladder=ladder, seed=seed)
@@ -215,8 +215,8 @@ def fly(connect, config_path, scene, ladder, seed, out, dry_run, allow_real_vehi
             )
         cfg, run_dir = prepare(cfg, out)
         click.echo(f"run directory: {run_dir}")
-        with _Progress(cfg, quiet) as update:
-            summary = execute(cfg, run_dir, progress=update)
+        with LearningProgress(cfg.max_samples, cfg.ladder, enabled=not quiet) as bar:
+            summary = execute(cfg, run_dir, progress=bar.on_sample)
     finally:
         release(client)
     ev = summary["eval"]

@@ -169,13 +169,16 @@ def resolve_scene(scene: str | Path) -> Path:
 
 
 def validate(cfg: Config) -> None:
-    """Cross-field checks that types alone do not express."""
+    """Check every value against its range (docs/config.md, "Ranges and caps") and the
+    cross-field rules; raise ConfigError naming the first bad key."""
+    if not cfg.ladder:
+        raise ConfigError("ladder", "needs at least one rung")
+    if len(cfg.ladder) > MAX_RUNGS:
+        raise ConfigError("ladder", f"{len(cfg.ladder)} rungs; at most {MAX_RUNGS}")
     for i, name in enumerate(cfg.ladder):
         if name not in RUNG_TYPES:
             allowed = ", ".join(RUNG_TYPES)
             raise ConfigError(f"ladder[{i}]", f"unknown rung {name!r}; allowed: {allowed}")
-    if not cfg.ladder:
-        raise ConfigError("ladder", "needs at least one rung")
     if len(cfg.rungs) > len(cfg.ladder):
         raise ConfigError(
             "rungs", f"{len(cfg.rungs)} [[rungs]] tables for a ladder of {len(cfg.ladder)} rungs"
@@ -183,34 +186,25 @@ def validate(cfg: Config) -> None:
     if cfg.agent.name not in AGENTS:
         allowed = ", ".join(AGENTS)
         raise ConfigError("agent.name", f"unknown agent {cfg.agent.name!r}; allowed: {allowed}")
-    _positive(cfg, "max_samples", cfg.max_samples)
-    _positive(cfg, "max_episode_steps", cfg.max_episode_steps)
-    a = cfg.agent
-    if not 0.0 <= a.gamma < 1.0:
-        raise ConfigError("agent.gamma", f"must be in [0, 1), got {a.gamma}")
-    for key in ("psi", "Psi", "vi_tol", "converge"):
-        if getattr(a, key) < 0:
-            raise ConfigError(f"agent.{key}", f"must be >= 0, got {getattr(a, key)}")
-    _positive(cfg, "agent.history", a.history)
-    _positive(cfg, "agent.update_every", a.update_every)
-    for key in ("beta", "optimism", "explore"):
-        if not getattr(a, key) >= 0:
-            raise ConfigError(f"agent.{key}", f"must be >= 0, got {getattr(a, key)}")
-    _positive(cfg, "agent.m", a.m)
-    _positive(cfg, "agent.m_known", a.m_known)
-    if a.vmax != "auto" and not math.isfinite(a.vmax):
-        raise ConfigError("agent.vmax", f'must be a finite number or "auto", got {a.vmax}')
-    if not 0.0 <= a.epsilon <= 1.0:
-        raise ConfigError("agent.epsilon", f"must be in [0, 1], got {a.epsilon}")
-    if not 0.0 < a.learning_rate <= 1.0:
-        raise ConfigError("agent.learning_rate", f"must be in (0, 1], got {a.learning_rate}")
-    if not math.isfinite(a.q_init):
-        raise ConfigError("agent.q_init", f"must be finite, got {a.q_init}")
-    g = cfg.gp
-    if len(g.length_scales) != 4 or min(g.length_scales) <= 0:
+    tables = {"": cfg, "agent": cfg.agent, "gp": cfg.gp, "eval": cfg.eval}
+    for key, allowed in RANGES.items():
+        table, _, name = key.rpartition(".")
+        if table == "rungs":
+            for i, r in enumerate(cfg.rungs):
+                check_range(f"rungs[{i}].{name}", getattr(r, name), allowed)
+        else:
+            check_range(key, getattr(tables[table], name), allowed)
+    a, g = cfg.agent, cfg.gp
+    if a.history > cfg.max_samples:
+        raise ConfigError(
+            "agent.history",
+            f"{a.history} exceeds max_samples ({cfg.max_samples}): the step-up test needs that "
+            "many samples in one epoch",
+        )
+    if len(g.length_scales) != 4:
         raise ConfigError("gp.length_scales", "needs 4 positive numbers (x, y, a_x, a_y)")
-    if g.signal_var <= 0 or g.noise_var <= 0:
-        raise ConfigError("gp.signal_var" if g.signal_var <= 0 else "gp.noise_var", "must be > 0")
+    for i, v in enumerate(g.length_scales):
+        check_range(f"gp.length_scales[{i}]", v, GP_RANGE)
     bounds = {
         **{f"gp.length_scale_bounds[{i}]": b for i, b in enumerate(g.length_scale_bounds)},
         "gp.signal_var_bounds": g.signal_var_bounds,
@@ -219,43 +213,193 @@ def validate(cfg: Config) -> None:
     if len(g.length_scale_bounds) != 4:
         raise ConfigError("gp.length_scale_bounds", "needs 4 [low, high] pairs (x, y, a_x, a_y)")
     for key, b in bounds.items():
-        if len(b) != 2 or not 0 < b[0] <= b[1]:
-            raise ConfigError(key, f"needs [low, high] with 0 < low <= high, got {b}")
-    _positive(cfg, "gp.max_fit_points", g.max_fit_points)
-    _positive(cfg, "eval.episodes", cfg.eval.episodes)
-    _positive(cfg, "eval.curve_episodes", cfg.eval.curve_episodes)
-    for key in ("curve_every", "curve_max_steps"):
-        if getattr(cfg.eval, key) < 0:
-            raise ConfigError(f"eval.{key}", f"must be >= 0, got {getattr(cfg.eval, key)}")
+        if len(b) != 2 or not (b[0] in GP_RANGE and b[1] in GP_RANGE and b[0] <= b[1]):
+            raise ConfigError(
+                key, f"needs [low, high] with low <= high, both in {GP_RANGE}, got {b}"
+            )
+    if a.name in GP_AGENTS:
+        check_gp_memory(cfg, [0] * len(cfg.ladder))
     for i, r in enumerate(cfg.rungs):
-        for key in ("cell_size", "dt", "cost", "speed"):
-            v = getattr(r, key)
-            if v != "auto" and v <= 0:
-                raise ConfigError(f"rungs[{i}].{key}", f'must be > 0 or "auto", got {v}')
-        if r.noise != "auto" and r.noise < 0:
-            raise ConfigError(f"rungs[{i}].noise", f'must be >= 0 or "auto", got {r.noise}')
-        if r.level != "auto" and r.level < 0:
-            raise ConfigError(f"rungs[{i}].level", f'must be >= 0 or "auto", got {r.level}')
-        if r.safety_distance != "auto" and not r.safety_distance >= 0:
-            raise ConfigError(
-                f"rungs[{i}].safety_distance", f'must be >= 0 or "auto", got {r.safety_distance}'
-            )
-        for key in ("range_noise", "wind_speed", "gust_amplitude", "gust_rate", "turbulence"):
-            v = getattr(r, key)
-            if not v >= 0:
-                raise ConfigError(f"rungs[{i}].{key}", f"must be >= 0, got {v}")
-        if not r.gust_duration > 0:
-            raise ConfigError(f"rungs[{i}].gust_duration", f"must be > 0, got {r.gust_duration}")
-        if not math.isfinite(r.wind_direction_deg):
-            raise ConfigError(
-                f"rungs[{i}].wind_direction_deg", f"must be finite, got {r.wind_direction_deg}"
-            )
         _validate_mavlink(f"rungs[{i}]", r)
 
 
-def _positive(cfg: Config, key: str, value: float) -> None:
-    if value <= 0:
-        raise ConfigError(key, f"must be > 0, got {value}")
+@dataclass(frozen=True)
+class Range:
+    """The allowed values of a number: ``low`` to ``high``, each end open or closed; an
+    ``integer`` range holds whole numbers only; ``auto`` also allows the string "auto"."""
+
+    low: float
+    high: float
+    low_open: bool = False
+    high_open: bool = False
+    integer: bool = False
+    auto: bool = False
+
+    def __contains__(self, value: object) -> bool:
+        """Whether ``value`` is a number inside the range (never NaN or an infinity)."""
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            return False
+        if self.integer and not isinstance(value, int):
+            return False
+        above = value > self.low if self.low_open else value >= self.low
+        below = value < self.high if self.high_open else value <= self.high
+        return bool(above and below and math.isfinite(value))
+
+    def __str__(self) -> str:
+        if self.integer:
+            return f"{int(self.low)}..{int(self.high)}"
+        left, right = "([" [not self.low_open], ")]"[not self.high_open]
+        return f"{left}{self.low:g}, {self.high:g}{right}"
+
+    def describe(self) -> str:
+        what = f"an integer in {self}" if self.integer else f"a finite number in {self}"
+        return what + (' or "auto"' if self.auto else "")
+
+
+def check_range(key: str, value: Any, allowed: Range) -> None:
+    """Raise ConfigError naming ``key`` unless ``value`` lies in ``allowed``."""
+    if allowed.auto and value == "auto":
+        return
+    if value not in allowed:
+        raise ConfigError(key, f"must be {allowed.describe()}, got {value!r}")
+
+
+# --- ranges and caps (docs/config.md, "Ranges and caps") ----------------------------------------
+#: Seeds: what numpy and the standard library accept everywhere.
+MAX_SEED = 2**32 - 1
+#: Samples of one run: the sample log is about 250 bytes a line (250 MB at the cap), and a grid
+#: rung's sample costs the tabular learners well under a millisecond.
+MAX_SAMPLES = 1_000_000
+#: Rungs of a ladder, and the highest scene level (as mfrl.scene.MAX_LEVEL).
+MAX_RUNGS = 16
+MAX_LEVEL = 15
+#: Cells of one rung's grid: a GP learner keeps planning tables of about 3.5 KB a cell and spends
+#: about 50 microseconds a cell on each sample (0.35 GB and 5 s a sample at the cap).
+MAX_RUNG_CELLS = 100_000
+#: Lengths in metres (as mfrl.scene.MAX_COORD) and the finest cell (as mfrl.scene.MIN_CELL).
+MAX_LENGTH = 1e6
+MIN_CELL = 1e-3
+#: Seconds per action: a MuJoCo rung simulates it at 500 Hz (300,000 physics steps at the cap).
+MAX_DT = 600.0
+#: Speeds, m/s, and dimensionless tuning numbers (thresholds, bonuses, costs).
+MAX_SPEED = 1e3
+BIG = 1e6
+#: Cost of one sample: auto gives 10 ** position, 1e15 at the top of the longest ladder.
+MAX_COST = 1e18
+#: KWIK threshold: R-max keeps m successors of each state-action.
+MAX_M = 100
+#: The GP's hyperparameter fit: a Cholesky of max_fit_points^2 (32 MB at the cap) per
+#: evaluation, one optimisation per restart.
+MAX_FIT_POINTS = 2000
+MAX_RESTARTS = 20
+#: Greedy roll-outs of an evaluation or a learning-curve point.
+MAX_EPISODES = 10_000
+#: A GP learner's memory if it spent its whole budget (check_gp_memory): the exact GP's packed
+#: Cholesky factor plus the posterior caches of every rung, whose row capacities double.
+GP_MEMORY_BUDGET = 8 * 2**30
+#: Learners with a velocity GP.
+GP_AGENTS = ("gp-mfrl", "gp-single")
+
+
+GP_RANGE = Range(1e-9, BIG)
+_SAMPLES = Range(1, MAX_SAMPLES, integer=True)
+_COUNT = Range(0, MAX_SAMPLES, integer=True)
+_NONNEG = Range(0, BIG)
+_SEED = Range(0, MAX_SEED, integer=True)
+_SPEED = Range(0, MAX_SPEED)
+_EPISODES = Range(1, MAX_EPISODES, integer=True)
+
+#: The range of every number (``rungs.KEY``: each [[rungs]] table's KEY).
+RANGES: dict[str, Range] = {
+    "seed": _SEED,
+    "max_samples": _SAMPLES,
+    "max_episode_steps": _SAMPLES,
+    "agent.psi": _NONNEG,
+    "agent.Psi": _NONNEG,
+    "agent.history": _SAMPLES,
+    "agent.update_every": _SAMPLES,
+    "agent.gamma": Range(0, 1, high_open=True),
+    "agent.vi_tol": Range(1e-9, 1e3),
+    "agent.converge": _NONNEG,
+    "agent.beta": _NONNEG,
+    "agent.optimism": _NONNEG,
+    "agent.explore": _NONNEG,
+    "agent.m": Range(1, MAX_M, integer=True),
+    "agent.m_known": _SAMPLES,
+    "agent.vmax": Range(-BIG, BIG, auto=True),
+    "agent.epsilon": Range(0, 1),
+    "agent.learning_rate": Range(0, 1, low_open=True),
+    "agent.q_init": Range(-BIG, BIG),
+    "gp.signal_var": GP_RANGE,
+    "gp.noise_var": GP_RANGE,
+    "gp.restarts": Range(0, MAX_RESTARTS, integer=True),
+    "gp.max_fit_points": Range(1, MAX_FIT_POINTS, integer=True),
+    "eval.episodes": _EPISODES,
+    "eval.seed": _SEED,
+    "eval.curve_every": _COUNT,
+    "eval.curve_episodes": _EPISODES,
+    "eval.curve_max_steps": _COUNT,
+    "rungs.level": Range(0, MAX_LEVEL, integer=True, auto=True),
+    "rungs.cell_size": Range(MIN_CELL, MAX_LENGTH, auto=True),
+    "rungs.dt": Range(0, MAX_DT, low_open=True, auto=True),
+    "rungs.cost": Range(0, MAX_COST, low_open=True, auto=True),
+    "rungs.noise": Range(0, MAX_LENGTH, auto=True),
+    "rungs.speed": Range(0, MAX_SPEED, low_open=True),
+    "rungs.safety_distance": Range(0, MAX_LENGTH, auto=True),
+    "rungs.range_noise": Range(0, MAX_LENGTH),
+    "rungs.wind_speed": _SPEED,
+    "rungs.wind_direction_deg": Range(-360, 360),
+    "rungs.gust_amplitude": _SPEED,
+    "rungs.gust_rate": Range(0, 1e3),
+    "rungs.gust_duration": Range(0, BIG, low_open=True),
+    "rungs.turbulence": _SPEED,
+}
+
+
+def gp_memory(cfg: Config, cells: list[int]) -> tuple[int, int]:
+    """Bytes of a GP learner's exact-GP factor and posterior caches if it spent its whole budget
+    (``max_samples``) on a ladder of ``cells`` per rung: ``8 tri(C)`` and ``32 C sum(k_i n_i)``,
+    with ``C`` the doubled row capacity for that many samples, ``n_i`` rung ``i``'s cells and
+    ``k_i`` the models it views (1 pooled; ``i + 1`` per rung or multi-fidelity)."""
+    from mfrl.gp._linalg import grown_capacity, tri
+
+    cap = grown_capacity(0, cfg.max_samples + 1)
+    views = [1 if cfg.agent.model == "pooled" else i + 1 for i in range(len(cells))]
+    caches = 8 * 4 * cap * sum(k * n for k, n in zip(views, cells, strict=True))
+    return 8 * tri(cap), caches
+
+
+def check_gp_memory(cfg: Config, cells: list[int]) -> None:
+    """Refuse a GP learner whose budget could take more than :data:`GP_MEMORY_BUDGET` bytes."""
+    factor, caches = gp_memory(cfg, cells)
+    if factor + caches > GP_MEMORY_BUDGET:
+        gib = 2.0**30
+        raise ConfigError(
+            "max_samples",
+            f"{cfg.max_samples} samples could take {cfg.agent.name} "
+            f"{(factor + caches) / gib:.1f} GiB (GP factor {factor / gib:.1f}, posterior caches "
+            f"{caches / gib:.1f}); at most {GP_MEMORY_BUDGET / gib:g} GiB: fewer samples or "
+            "larger cells (docs/config.md, Ranges and caps)",
+        )
+
+
+def check_rung_sizes(cfg: Config, resolved: list[RungConfig], cells: list[int]) -> None:
+    """The caps that need the scene: cells per rung, the resolved ``dt``, a GP learner's
+    memory (``cells``: each rung's grid size)."""
+    for i, (rc, n) in enumerate(zip(resolved, cells, strict=True)):
+        if n > MAX_RUNG_CELLS:
+            auto = " (auto: the scene's)" if cfg.rung(i).cell_size == "auto" else ""
+            raise ConfigError(
+                f"rungs[{i}].cell_size",
+                f"cells of {rc.cell_size:g} m{auto} give {n:,} cells; at most "
+                f"{MAX_RUNG_CELLS:,} per rung: use larger cells",
+            )
+        if rc.dt not in RANGES["rungs.dt"]:
+            raise ConfigError(
+                f"rungs[{i}].dt", f"resolves to {rc.dt:g} s; must be in {RANGES['rungs.dt']}"
+            )
+    if cfg.agent.name in GP_AGENTS:
+        check_gp_memory(cfg, cells)
 
 
 def _validate_mavlink(prefix: str, r: RungConfig) -> None:
@@ -274,33 +418,36 @@ def _validate_mavlink(prefix: str, r: RungConfig) -> None:
         "command_timeout",
         "setpoint_rate",
     ):
-        v = getattr(r, key)
-        if not (v > 0 and math.isfinite(v)):
-            raise ConfigError(f"{prefix}.{key}", f"must be a finite number > 0, got {v}")
-    if r.setpoint_rate <= 2.0:
+        check_range(f"{prefix}.{key}", getattr(r, key), Range(0, BIG, low_open=True))
+    if r.setpoint_rate <= 2.0 or r.setpoint_rate > 1000.0:
         raise ConfigError(
             f"{prefix}.setpoint_rate",
-            f"must be > 2 Hz (PX4 leaves OFFBOARD), got {r.setpoint_rate}",
+            f"must be > 2 Hz (PX4 leaves OFFBOARD) and <= 1000 Hz, got {r.setpoint_rate}",
         )
-    if not r.move_timeout >= 0:
-        raise ConfigError(f"{prefix}.move_timeout", f"must be >= 0, got {r.move_timeout}")
-    if r.command_retries < 1:
-        raise ConfigError(f"{prefix}.command_retries", f"must be >= 1, got {r.command_retries}")
-    if r.altitude != "auto" and not (r.altitude > 0 and math.isfinite(r.altitude)):
+    check_range(f"{prefix}.move_timeout", r.move_timeout, Range(0, BIG))
+    check_range(f"{prefix}.command_retries", r.command_retries, Range(1, 1000, integer=True))
+    if r.altitude != "auto" and not (r.altitude > 0 and r.altitude <= MAX_LENGTH):
         raise ConfigError(f"{prefix}.altitude", f'must be > 0 or "auto", got {r.altitude}')
-    if not math.isfinite(r.heading_deg):
-        raise ConfigError(f"{prefix}.heading_deg", f"must be finite, got {r.heading_deg}")
-    if len(r.anchor_ned) != 2 or not all(math.isfinite(v) for v in r.anchor_ned):
-        raise ConfigError(f"{prefix}.anchor_ned", f"needs [north, east] in m, got {r.anchor_ned}")
+    check_range(f"{prefix}.heading_deg", r.heading_deg, Range(-360, 360))
+    length = Range(-MAX_LENGTH, MAX_LENGTH)
+    if len(r.anchor_ned) != 2 or not all(v in length for v in r.anchor_ned):
+        raise ConfigError(
+            f"{prefix}.anchor_ned",
+            f"needs [north, east] in m, each in {length}, got {r.anchor_ned}",
+        )
     if r.fence != "auto" and (
-        len(r.fence) != 4 or not (r.fence[0] < r.fence[2] and r.fence[1] < r.fence[3])
+        len(r.fence) != 4
+        or not all(v in length for v in r.fence)
+        or not (r.fence[0] < r.fence[2] and r.fence[1] < r.fence[3])
     ):
         raise ConfigError(
             f"{prefix}.fence",
             f'needs [xmin, ymin, xmax, ymax] with min < max or "auto", got {r.fence}',
         )
     if r.fence_alt != "auto" and (
-        len(r.fence_alt) != 2 or not 0 <= r.fence_alt[0] < r.fence_alt[1]
+        len(r.fence_alt) != 2
+        or not all(v in length for v in r.fence_alt)
+        or not 0 <= r.fence_alt[0] < r.fence_alt[1]
     ):
         raise ConfigError(
             f"{prefix}.fence_alt",
@@ -312,11 +459,9 @@ def _validate_mavlink(prefix: str, r: RungConfig) -> None:
             f"{prefix}.altitude",
             f"{r.altitude} m is outside fence_alt {r.fence_alt}: no setpoint could be sent",
         )
-    for key in ("gcs_system_id", "vehicle_system_id"):
+    for key, low in (("gcs_system_id", 1), ("vehicle_system_id", 0)):
         v = getattr(r, key)
-        low = 1 if key == "gcs_system_id" else 0
-        if not low <= v <= 255:
-            raise ConfigError(f"{prefix}.{key}", f"must be in {low}..255, got {v}")
+        check_range(f"{prefix}.{key}", v, Range(low, 255, integer=True))
 
 
 def _describe(tp: Any) -> str:
@@ -342,12 +487,7 @@ def load_dataclass(cls: type, path: str | Path | None, overrides: dict[str, Any]
     source = None
     if path is not None:
         source = str(path)
-        try:
-            data = tomllib.loads(Path(path).read_text())
-        except FileNotFoundError:
-            raise ConfigError("--config", f"no such file: {path}") from None
-        except tomllib.TOMLDecodeError as e:
-            raise ConfigError("--config", f"{path} is not valid TOML: {e}") from None
+        data = read_toml(Path(path), "--config")
     for key, value in overrides.items():
         if value is not None:
             data[key] = value
@@ -357,6 +497,36 @@ def load_dataclass(cls: type, path: str | Path | None, overrides: dict[str, Any]
         if source:
             raise ConfigError(e.key, str(e).split(": ", 1)[1], source) from None
         raise
+
+
+#: Largest config file read, bytes: ample for any config (the resolved default is 2 KB).
+MAX_FILE_BYTES = 1_000_000
+
+
+def read_toml(path: Path, key: str) -> dict[str, Any]:
+    """The table in the TOML file ``path``; any problem reading it is a ConfigError on ``key``
+    naming the file (missing, a directory, unreadable, too large, not UTF-8, not TOML)."""
+    try:
+        with path.open("rb") as f:
+            raw = f.read(MAX_FILE_BYTES + 1)
+    except FileNotFoundError:
+        raise ConfigError(key, f"no such file: {path}") from None
+    except IsADirectoryError:
+        raise ConfigError(key, f"{path} is a directory, not a TOML file") from None
+    except OSError as e:
+        raise ConfigError(key, f"cannot read {path}: {e.strerror or e}") from None
+    if len(raw) > MAX_FILE_BYTES:
+        raise ConfigError(key, f"{path} is larger than {MAX_FILE_BYTES:,} bytes")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise ConfigError(key, f"{path} is not UTF-8 text (byte {e.start})") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(key, f"{path} is not valid TOML: {e}") from None
+    except RecursionError:
+        raise ConfigError(key, f"{path} nests too deeply to be a config") from None
 
 
 def from_dict(cls: type, data: dict[str, Any], prefix: str) -> Any:
@@ -384,7 +554,11 @@ def _coerce(tp: Any, value: Any, key: str) -> Any:
     if origin is list:
         (item,) = get_args(tp)
         if isinstance(value, str) and item is str:
-            value = [v.strip() for v in value.split(",") if v.strip()]
+            names = [v.strip() for v in value.split(",")]
+            for i, v in enumerate(names):
+                if not v:
+                    raise ConfigError(f"{key}[{i}]", f"empty name in {value!r}")
+            value = names
         if not isinstance(value, list):
             raise ConfigError(key, f"must be a list, got {value!r}")
         return [_coerce(item, v, f"{key}[{i}]") for i, v in enumerate(value)]

@@ -3,18 +3,56 @@
 Cells are indexed ``(ix, iy)`` with ``ix`` along x (east) and ``iy`` along y (north), and
 flattened as ``ix * ny + iy``. The grid is centred on the arena; a cell whose centre lies outside
 the arena is out of bounds and counts as blocked.
+
+Every grid holds at most :data:`MAX_CELLS` cells (docs/scenes.md, "Size limits");
+:func:`grid_shape` computes a grid's shape, and refuses one that is too large, without allocating.
 """
 
 from __future__ import annotations
 
 import math
-from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sp
+from scipy import ndimage
+from scipy.sparse import csgraph
 
 #: Neighbour offsets of the four moves N, S, E, W in cell units (same order as the actions).
 MOVES: tuple[tuple[int, int], ...] = ((0, 1), (0, -1), (1, 0), (-1, 0))
+#: Most cells in one grid: 1000 x 1000. The grid machinery (cell centres, rasterising,
+#: reachability) needs about 100 bytes and well under a microsecond per cell, so a grid at the
+#: cap takes about 100 MB and a second (docs/scenes.md, "Size limits").
+MAX_CELLS = 1_000_000
+
+
+class GridSizeError(ValueError):
+    """A grid's shape is not finite or holds more than :data:`MAX_CELLS` cells."""
+
+
+def grid_shape(bounds: tuple[float, float, float, float], cell_size: float) -> tuple[int, int]:
+    """``(nx, ny)`` of the grid of ``cell_size`` cells over ``bounds``, without allocating it.
+
+    Raises :class:`GridSizeError` when the arena or the cell size is not finite and positive, or
+    the grid would hold more than :data:`MAX_CELLS` cells.
+    """
+    xmin, ymin, xmax, ymax = (float(v) for v in bounds)
+    cell_size = float(cell_size)
+    if not (math.isfinite(cell_size) and cell_size > 0):
+        raise GridSizeError(f"cell size must be a finite number > 0, got {cell_size:g}")
+    wx, wy = xmax - xmin, ymax - ymin
+    if not all(math.isfinite(v) and v >= 0 for v in (wx, wy)):
+        raise GridSizeError(f"arena {list(bounds)} has no finite size")
+    fx, fy = wx / cell_size - 1e-9, wy / cell_size - 1e-9
+    if not (fx * fy <= MAX_CELLS and fx <= MAX_CELLS and fy <= MAX_CELLS):  # also inf, NaN
+        raise GridSizeError(
+            f"{wx:g} x {wy:g} m in cells of {cell_size:g} m is about {max(fx, 1.0):.3g} x "
+            f"{max(fy, 1.0):.3g} cells; at most {MAX_CELLS:,} cells"
+        )
+    nx, ny = max(1, math.ceil(fx)), max(1, math.ceil(fy))
+    if nx * ny > MAX_CELLS:
+        raise GridSizeError(f"{nx} x {ny} cells of {cell_size:g} m; at most {MAX_CELLS:,} cells")
+    return nx, ny
 
 
 @dataclass(frozen=True, eq=False)
@@ -28,11 +66,8 @@ class OccupancyGrid:
     @classmethod
     def empty(cls, bounds: tuple[float, float, float, float], cell_size: float) -> OccupancyGrid:
         """A grid of free cells covering ``bounds = (xmin, ymin, xmax, ymax)``, centred on it."""
-        if not cell_size > 0:
-            raise ValueError(f"cell size must be positive, got {cell_size}")
+        nx, ny = grid_shape(bounds, cell_size)
         xmin, ymin, xmax, ymax = bounds
-        nx = max(1, math.ceil((xmax - xmin) / cell_size - 1e-9))
-        ny = max(1, math.ceil((ymax - ymin) / cell_size - 1e-9))
         x0 = 0.5 * (xmin + xmax) - 0.5 * nx * cell_size
         y0 = 0.5 * (ymin + ymax) - 0.5 * ny * cell_size
         centres_x = x0 + (np.arange(nx) + 0.5) * cell_size
@@ -113,21 +148,39 @@ class OccupancyGrid:
         return self.unflat(int(free[int(np.argmin(d))]))
 
     # --- paths -------------------------------------------------------------------------------
+    def free_graph(self) -> sp.csr_matrix:
+        """Adjacency of the free cells (flat indices; an edge joins free four-neighbours)."""
+        free = ~self.blocked
+        index = np.arange(self.n_cells).reshape(self.shape)
+        east = free[:-1, :] & free[1:, :]
+        north = free[:, :-1] & free[:, 1:]
+        rows = np.concatenate([index[:-1, :][east], index[:, :-1][north]])
+        cols = np.concatenate([index[1:, :][east], index[:, 1:][north]])
+        ones = np.ones(rows.size, dtype=np.int8)
+        return sp.csr_matrix((ones, (rows, cols)), shape=(self.n_cells, self.n_cells))
+
     def distances_to(self, target: tuple[int, int]) -> np.ndarray:
-        """Fewest four-connected moves from every cell to ``target`` (-1 where unreachable)."""
-        dist = np.full(self.shape, -1, dtype=np.int64)
+        """Fewest four-connected moves from every cell to ``target`` (-1 where unreachable).
+
+        A breadth-first search in compiled code (``scipy.sparse.csgraph``): O(cells).
+        """
         if not self.is_free(target):
-            return dist
-        dist[target] = 0
-        queue = deque([target])
-        while queue:
-            cx, cy = queue.popleft()
-            for dx, dy in MOVES:
-                nb = (cx + dx, cy + dy)
-                if self.is_free(nb) and dist[nb] < 0:
-                    dist[nb] = dist[cx, cy] + 1
-                    queue.append(nb)
-        return dist
+            return np.full(self.shape, -1, dtype=np.int64)
+        d = csgraph.shortest_path(
+            self.free_graph(),
+            method="D",
+            directed=False,
+            unweighted=True,
+            indices=self.flat_index(target),
+        )
+        return np.where(np.isfinite(d), d, -1).astype(np.int64).reshape(self.shape)
+
+    def region_of(self, cell: tuple[int, int]) -> np.ndarray:
+        """Boolean mask of the free cells four-connected to ``cell`` (empty if it is blocked)."""
+        if not self.is_free(cell):
+            return np.zeros(self.shape, dtype=bool)
+        labels, _ = ndimage.label(~self.blocked)  # four-connected (the default structure)
+        return labels == labels[cell]
 
     def shortest_path_steps(self, start: tuple[int, int], goal: tuple[int, int]) -> int | None:
         """Fewest moves from ``start`` to ``goal``, or None if the goal cannot be reached."""

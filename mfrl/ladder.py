@@ -6,13 +6,15 @@ the rung's resolved configuration and a seed.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import replace
 
 import numpy as np
 
-from mfrl.config import Config, RungConfig
+from mfrl.config import Config, RungConfig, check_rung_sizes
 from mfrl.errors import ConfigError
+from mfrl.grid import GridSizeError, grid_shape
 from mfrl.rungs.base import Rung
 from mfrl.scene import Scene
 
@@ -108,7 +110,8 @@ def auto_dt(name: str, cell_size: float, speed: float) -> float:
 
 
 def resolve_rungs(cfg: Config, scene: Scene) -> list[RungConfig]:
-    """Every rung's parameters with the ``auto`` values filled in."""
+    """Every rung's parameters with the ``auto`` values filled in, checked against the caps that
+    depend on the scene (``check_rung_sizes``)."""
     out = []
     for i, _name in enumerate(cfg.ladder):
         rc = cfg.rung(i)
@@ -118,6 +121,13 @@ def resolve_rungs(cfg: Config, scene: Scene) -> list[RungConfig]:
         cost = rc.cost if rc.cost != "auto" else float(10**i)
         noise = rc.noise if rc.noise != "auto" else (0.3 if i == 0 and len(cfg.ladder) > 1 else 0.1)
         out.append(replace(rc, level=level, cell_size=cell, dt=dt, cost=cost, noise=noise))
+    cells = []
+    for i, rc in enumerate(out):
+        try:
+            cells.append(math.prod(grid_shape(scene.bounds, rc.cell_size)))
+        except GridSizeError as e:
+            raise ConfigError(f"rungs[{i}].cell_size", str(e)) from None
+    check_rung_sizes(cfg, out, cells)
     return out
 
 

@@ -17,9 +17,10 @@ from xml.parsers import expat
 
 import mujoco
 import numpy as np
+from scipy import ndimage
 
 from mfrl.errors import SceneError
-from mfrl.grid import OccupancyGrid
+from mfrl.grid import GridSizeError, OccupancyGrid, grid_shape
 
 __all__ = ["Motion", "Obstacle", "OccupancyGrid", "Rewards", "Scene", "SceneError", "load_scene"]
 
@@ -39,6 +40,19 @@ OBSTACLE_TYPES: dict[int, str] = {
 }
 #: Footprints overlapping a cell by less than this (metres) only touch it.
 TOUCH_TOL = 1e-9
+#: Highest ladder level a class ``levelN`` may name: loading checks each distinct level (one
+#: rasterisation and labelling, about 0.1 s at the grid's cell cap) and ``mfrl scene check``
+#: reports each (a search, about 0.5 s there). 16 levels is five times the thesis's ladder.
+MAX_LEVEL = 15
+#: Largest coordinate, length or motion amplitude, metres: a double resolves 1e6 to 1.2e-10 m,
+#: so the footprint tests keep their TOUCH_TOL of slack anywhere inside it.
+MAX_COORD = 1e6
+#: Smallest cell, metres: a thousand times coarser than the double resolution at MAX_COORD, and
+#: a million times TOUCH_TOL.
+MIN_CELL = 1e-3
+#: Largest reward magnitude and motion period (s): finite values a value function can add up.
+MAX_REWARD = 1e6
+MAX_PERIOD = 1e6
 
 _LEVEL_RE = re.compile(r"level(\d+)")
 _LINE_RE = re.compile(r"line (\d+)")
@@ -144,12 +158,41 @@ class Scene:
         """
         grid = OccupancyGrid.empty(self.bounds, self.cell_size if cell_size is None else cell_size)
         blocked = grid.blocked.copy()
-        centres = grid.centres()
         for obstacle in self.obstacles_at(level):
-            if obstacle.moving:
-                continue
-            blocked |= obstacle.overlaps(centres, grid.cell_size).reshape(blocked.shape)
+            if not obstacle.moving:
+                _rasterise(obstacle, grid, blocked)
         return OccupancyGrid(grid.origin, grid.cell_size, blocked)
+
+    @property
+    def levels(self) -> tuple[int, ...]:
+        """Level 0 and every level at which a static obstacle appears: the occupancy at level L
+        is that of the highest of these <= L."""
+        return tuple(sorted({0} | {o.level for o in self.obstacles if not o.moving}))
+
+
+def _rasterise(obstacle: Obstacle, grid: OccupancyGrid, blocked: np.ndarray) -> None:
+    """Mark in ``blocked`` the cells of ``grid`` that the obstacle's footprint overlaps, testing
+    only the cells of its bounding box."""
+    fp = _Footprint.of(obstacle)
+    half = 0.5 * grid.cell_size
+    reach = fp.half_extent() + half
+    box = []
+    for axis, n in enumerate(grid.shape):
+        lo = (fp.centre[axis] - reach[axis] - grid.origin[axis]) / grid.cell_size - 0.5
+        hi = (fp.centre[axis] + reach[axis] - grid.origin[axis]) / grid.cell_size - 0.5
+        box.append((int(np.clip(np.floor(lo), 0, n)), int(np.clip(np.ceil(hi) + 1, 0, n))))
+    (x0, x1), (y0, y1) = box
+    if x0 >= x1 or y0 >= y1:
+        return
+    ix, iy = np.meshgrid(np.arange(x0, x1), np.arange(y0, y1), indexing="ij")
+    centres = np.stack(
+        [
+            grid.origin[0] + (ix.ravel() + 0.5) * grid.cell_size,
+            grid.origin[1] + (iy.ravel() + 0.5) * grid.cell_size,
+        ],
+        axis=1,
+    )
+    blocked[x0:x1, y0:y1] |= fp.overlaps(centres, half).reshape(x1 - x0, y1 - y0)
 
 
 # --- footprints ------------------------------------------------------------------------------
@@ -306,10 +349,16 @@ def _mujoco_error(path: Path, err: Exception) -> SceneError:
     )
 
 
-def _numerics(path: Path, spec: mujoco.MjSpec, model: mujoco.MjModel) -> dict[str, np.ndarray]:
-    """The ``mfrl:*`` numerics, checked for names, value counts and values.
+def _numerics(
+    path: Path,
+    spec: mujoco.MjSpec,
+    model: mujoco.MjModel,
+    lines: dict[str, tuple[str, int | None]],
+) -> dict[str, np.ndarray]:
+    """The ``mfrl:*`` numerics, checked for names, value counts and ranges.
 
-    Motions are returned under ``motion:<body>`` (``ax ay period phase_deg``).
+    Motions are returned under ``motion:<body>`` (``ax ay period phase_deg``). ``lines`` gets the
+    element and line of each setting, by key.
     """
     counts = {"arena": 4, "cell_size": 1, "altitude": 1, "rewards": 3}
     found: dict[str, np.ndarray] = {}
@@ -337,7 +386,21 @@ def _numerics(path: Path, spec: mujoco.MjSpec, model: mujoco.MjModel) -> dict[st
             )
         if key in ("cell_size", "altitude") and not data[0] > 0:
             raise SceneError(path, f"must be positive, got {data[0]:g}", element, line)
+        low, high, unit = {
+            "arena": (-MAX_COORD, MAX_COORD, " m"),
+            "cell_size": (MIN_CELL, MAX_COORD, " m"),
+            "altitude": (MIN_CELL, MAX_COORD, " m"),
+            "rewards": (-MAX_REWARD, MAX_REWARD, ""),
+        }[key]
+        if not ((data >= low) & (data <= high)).all():
+            raise SceneError(
+                path,
+                f"values must lie in [{low:g}, {high:g}]{unit}, got {data.tolist()}",
+                element,
+                line,
+            )
         found[key] = data
+        lines[key] = (element, line)
     if "arena" not in found:
         raise SceneError(
             path,
@@ -374,7 +437,55 @@ def _motion_numeric(
         raise SceneError(path, f"values must be finite, got {data.tolist()}", element, line)
     if not data[2] > 0:
         raise SceneError(path, f"period must be positive, got {data[2]:g}", element, line)
+    limits = ((abs(data[:2]) <= MAX_COORD).all(), data[2] <= MAX_PERIOD, abs(data[3]) <= 360)
+    if not all(limits):
+        raise SceneError(
+            path,
+            f"needs |ax|, |ay| <= {MAX_COORD:g} m, period <= {MAX_PERIOD:g} s and |phase_deg| "
+            f"<= 360, got {data.tolist()}",
+            element,
+            line,
+        )
     return data
+
+
+def _level(path: Path, below: list[str], root: ET.Element, lines: dict[int, int]) -> int:
+    """The level of the nearest ``levelN`` class on an obstacle's class chain ``below``."""
+    for name in below:
+        m = _LEVEL_RE.fullmatch(name)
+        if m is None:
+            continue
+        digits = m.group(1)
+        if len(digits) <= len(str(MAX_LEVEL)) and int(digits) <= MAX_LEVEL:
+            return int(digits)
+        el = next((d for d in root.iter("default") if d.get("class") == name), None)
+        raise SceneError(
+            path,
+            f"class {name!r} names level {digits}; levels are 0 to {MAX_LEVEL}",
+            f'default class="{name}"',
+            lines.get(id(el)) if el is not None else None,
+        )
+    return 0
+
+
+def _check_pose(path: Path, arrays: tuple[np.ndarray, ...], element: str, line: int | None) -> None:
+    """An obstacle's world position, rotation and size are finite and within MAX_COORD."""
+    pos, rot, size = arrays
+    if not (np.isfinite(rot).all() and np.isfinite(pos).all() and np.isfinite(size).all()):
+        raise SceneError(
+            path,
+            f"obstacle pose and size must be finite, got pos {pos.tolist()}, size {size.tolist()}",
+            element,
+            line,
+        )
+    if not ((abs(pos) <= MAX_COORD).all() and (size <= MAX_COORD).all()):
+        raise SceneError(
+            path,
+            f"obstacle position and size must lie within {MAX_COORD:g} m, got pos "
+            f"{pos.tolist()}, size {size.tolist()}",
+            element,
+            line,
+        )
 
 
 def _obstacles(
@@ -384,6 +495,7 @@ def _obstacles(
     data: mujoco.MjData,
     root: ET.Element,
     motions: dict[str, np.ndarray] | None = None,
+    lines: dict[int, int] | None = None,
 ) -> list[Obstacle]:
     motions = motions or {}
     parents = _class_parents(root)
@@ -401,7 +513,7 @@ def _obstacles(
         if OBSTACLE_CLASS not in chain:
             continue
         below = chain[: chain.index(OBSTACLE_CLASS) + 1]
-        level = next((int(m.group(1)) for c in below if (m := _LEVEL_RE.fullmatch(c))), 0)
+        level = _level(path, below, root, lines or {})
         gtype = int(model.geom_type[gid])
         if gtype not in OBSTACLE_TYPES:
             kind = mujoco.mjtGeom(gtype).name.removeprefix("mjGEOM_").lower()
@@ -441,6 +553,7 @@ def _obstacles(
             data.geom_xmat[gid].reshape(3, 3).copy(),
             model.geom_size[gid].copy(),
         )
+        _check_pose(path, arrays, element, _line(geom))
         for a in arrays:
             a.setflags(write=False)
         obstacles.append(Obstacle(label, OBSTACLE_TYPES[gtype], level, *arrays, motion=motion))
@@ -459,6 +572,10 @@ def _site(
         )
     line = next((_line(s) for s in spec.sites if s.name == name), None)
     xy = data.site_xpos[sid][:2].copy()
+    if not np.isfinite(xy).all():
+        raise SceneError(
+            path, f"{name} position must be finite, got {xy.tolist()}", f'site name="{name}"', line
+        )
     xy.setflags(write=False)
     return xy, line
 
@@ -485,12 +602,20 @@ def load_scene(path: str | Path) -> Scene:
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
 
-    nums = _numerics(path, spec, model)
+    where: dict[str, tuple[str, int | None]] = {}
+    nums = _numerics(path, spec, model, where)
     xmin, ymin, xmax, ymax = (float(v) for v in nums["arena"])
     cell_size = float(nums["cell_size"][0]) if "cell_size" in nums else 1.0
+    try:
+        grid_shape((xmin, ymin, xmax, ymax), cell_size)
+    except GridSizeError as e:
+        element, line = where.get("cell_size", where["arena"])
+        raise SceneError(
+            path, f"the native grid is too large: {e} (docs/scenes.md, Size limits)", element, line
+        ) from None
     altitude = float(nums["altitude"][0]) if "altitude" in nums else 1.0
     rewards = Rewards(*(float(v) for v in nums["rewards"])) if "rewards" in nums else Rewards()
-    obstacles = _obstacles(path, spec, model, data, root, nums)
+    obstacles = _obstacles(path, spec, model, data, root, nums, lines)
     sites = {name: _site(path, spec, model, data, name) for name in ("start", "goal")}
     scene = Scene(
         path=path,
@@ -541,14 +666,66 @@ def _check_sites(scene: Scene, sites: dict[str, tuple[np.ndarray, int | None]]) 
 
 
 def _check_reachable(scene: Scene, goal_line: int | None) -> None:
-    """The goal can be reached from the start at every ladder level."""
-    for level in range(scene.max_level + 1):
+    """The goal can be reached from the start at every ladder level (the occupancy changes only
+    at the levels in ``scene.levels``)."""
+    for level in scene.levels:
         grid = scene.occupancy(level=level)
-        if grid.shortest_path_steps(grid.cell_of(scene.start), grid.cell_of(scene.goal)) is None:
-            raise SceneError(
-                scene.path,
-                f"goal {_fmt(scene.goal)} is unreachable from start {_fmt(scene.start)} at "
-                f"level {level} (cell size {scene.cell_size:g} m)",
-                'site name="goal"',
-                goal_line,
-            )
+        start, goal = grid.cell_of(scene.start), grid.cell_of(scene.goal)
+        region = grid.region_of(start)
+        if region[goal]:
+            continue
+        cut = cut_obstacles(scene, grid, level, region, grid.region_of(goal))
+        names = ", ".join(f"'{o.name}' (level {o.level})" for o in cut[:CUT_NAMES])
+        more = f" and {len(cut) - CUT_NAMES} more" if len(cut) > CUT_NAMES else ""
+        why = f"cut off by {names}{more}" if cut else "cut off by the arena's edge"
+        raise SceneError(
+            scene.path,
+            f"goal {_fmt(scene.goal)} is unreachable from start {_fmt(scene.start)} at "
+            f"level {level} (cell size {scene.cell_size:g} m): {why}",
+            'site name="goal"',
+            goal_line,
+        )
+
+
+#: The unreachable-goal error names at most this many obstacles.
+CUT_NAMES = 8
+
+
+def cut_obstacles(
+    scene: Scene, grid: OccupancyGrid, level: int, region: np.ndarray, goal_region: np.ndarray
+) -> list[Obstacle]:
+    """The static obstacles (of levels <= ``level``) that wall in ``region``, the free cells
+    reachable from the start, and so keep it from ``goal_region``.
+
+    Of the obstacles that block a cell next to ``region``: those that also block a cell next to
+    ``goal_region`` (a wall between the two) if there are any; else those that also border
+    free cells outside ``region`` (a wall between it and another pocket); else all of them.
+    """
+    outside = OccupancyGrid.empty(scene.bounds, grid.cell_size).blocked
+    walls = grid.blocked & ~outside
+
+    def next_to(mask: np.ndarray) -> np.ndarray:
+        return ndimage.binary_dilation(mask, structure=ndimage.generate_binary_structure(2, 1))
+
+    around = next_to(region) & walls
+    cells = {
+        "start": around,
+        "goal": next_to(goal_region) & walls,
+        "other": next_to(~grid.blocked & ~region) & walls,
+    }
+    candidates = np.flatnonzero(around.ravel() | cells["goal"].ravel() | cells["other"].ravel())
+    centres = grid.centres()[candidates]
+    touches: dict[str, list[Obstacle]] = {key: [] for key in cells}
+    for ob in scene.obstacles_at(level):
+        if ob.moving:
+            continue
+        hit = candidates[ob.overlaps(centres, grid.cell_size)]
+        for key, mask in cells.items():
+            if mask.ravel()[hit].any():
+                touches[key].append(ob)
+    start = touches["start"]
+    for other in (touches["goal"], touches["other"]):
+        both = [o for o in start if any(o is x for x in other)]
+        if both:
+            return both
+    return start

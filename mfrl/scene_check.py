@@ -37,11 +37,14 @@ def check_scene(path: str | Path) -> str:
         f"start       {_xy(scene.start)} in cell {start}",
         f"goal        {_xy(scene.goal)} in cell {goal}",
     ]
+    seen: dict[int, tuple[int, int | None]] = {}  # by the last level where obstacles change
     for level in range(scene.max_level + 1):
         obstacles = scene.obstacles_at(level)
-        g = scene.occupancy(level=level)
-        n_blocked = int((g.blocked & ~outside).sum())
-        steps = g.shortest_path_steps(start, goal)
+        key = max(v for v in scene.levels if v <= level)
+        if key not in seen:
+            g = scene.occupancy(level=level)
+            seen[key] = int((g.blocked & ~outside).sum()), g.shortest_path_steps(start, goal)
+        n_blocked, steps = seen[key]
         names = ", ".join(f"{o.name} ({o.geom_type})" for o in obstacles) or "none"
         listing = textwrap.wrap(
             f"{len(obstacles)} obstacle{'s' * (len(obstacles) != 1)}: {names}",

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from mfrl.errors import MfrlError
+from mfrl.errors import ConfigError, MfrlError
 
 
 class _Group(click.Group):
@@ -55,7 +55,10 @@ def run(config_path, scene, ladder, seed, agent_name, out, resume, quiet, connec
         cfg = load_config(config_path, scene=scene, ladder=ladder, seed=seed)
         if agent_name is not None:  # replace() re-validates: an unknown name names agent.name
             cfg = replace(cfg, agent=replace(cfg.agent, name=agent_name))
-        cfg, run_dir = prepare(with_connect(cfg, connect), out)
+        try:  # the checks that need the scene (cells per rung, ...) name the file too
+            cfg, run_dir = prepare(with_connect(cfg, connect), out)
+        except ConfigError as e:
+            raise e.in_file(config_path) if config_path else e from None
     click.echo(f"run directory: {run_dir}")
     with _Progress(cfg, quiet) as update:
         summary = execute(cfg, run_dir, progress=update)

@@ -356,42 +356,51 @@ RANGES: dict[str, Range] = {
 }
 
 
-def gp_memory(cfg: Config, cells: list[int]) -> tuple[int, int]:
-    """Bytes of a GP learner's exact-GP factor and posterior caches if it spent its whole budget
-    (``max_samples``) on a ladder of ``cells`` per rung: ``8 tri(C)`` and ``32 C sum(k_i n_i)``,
-    with ``C`` the doubled row capacity for that many samples, ``n_i`` rung ``i``'s cells and
-    ``k_i`` the models it views (1 pooled; ``i + 1`` per rung or multi-fidelity)."""
+def gp_memory(cfg: Config, cells: list[int], samples: int | None = None) -> tuple[int, int]:
+    """Bytes of a GP learner's exact-GP factor and posterior caches once it holds ``samples``
+    (default: its whole budget, ``max_samples``) on a ladder of ``cells`` per rung:
+    ``8 tri(C)`` and ``32 C sum(k_i n_i)``, with ``C`` the row capacity for that many samples
+    (it doubles from 64), ``n_i`` rung ``i``'s cells and ``k_i`` the models it views (1 pooled;
+    ``i + 1`` per rung or multi-fidelity). Growing a buffer briefly holds its old copy too."""
     from mfrl.gp._linalg import grown_capacity, tri
 
-    cap = grown_capacity(0, cfg.max_samples + 1)
+    cap = grown_capacity(0, cfg.max_samples if samples is None else samples)
     views = [1 if cfg.agent.model == "pooled" else i + 1 for i in range(len(cells))]
     caches = 8 * 4 * cap * sum(k * n for k, n in zip(views, cells, strict=True))
     return 8 * tri(cap), caches
 
 
 def check_gp_memory(cfg: Config, cells: list[int]) -> None:
-    """Refuse a GP learner whose budget could take more than :data:`GP_MEMORY_BUDGET` bytes."""
+    """Refuse a GP learner whose budget could take more than :data:`GP_MEMORY_BUDGET` bytes
+    (``cells``: each rung's grid size, zeros before the scene is known)."""
     factor, caches = gp_memory(cfg, cells)
-    if factor + caches > GP_MEMORY_BUDGET:
-        gib = 2.0**30
-        raise ConfigError(
-            "max_samples",
-            f"{cfg.max_samples} samples could take {cfg.agent.name} "
-            f"{(factor + caches) / gib:.1f} GiB (GP factor {factor / gib:.1f}, posterior caches "
-            f"{caches / gib:.1f}); at most {GP_MEMORY_BUDGET / gib:g} GiB: fewer samples or "
-            "larger cells (docs/config.md, Ranges and caps)",
-        )
+    if factor + caches <= GP_MEMORY_BUDGET:
+        return
+    most, n = 0, 64
+    while sum(gp_memory(cfg, cells, n)) <= GP_MEMORY_BUDGET:
+        most, n = n, 2 * n
+    gib = 2.0**30
+    where = f", posterior caches over {sum(cells):,} cells {caches / gib:.1f}" if any(cells) else ""
+    fix = f"at most {most} samples here" if most else "larger cells"
+    raise ConfigError(
+        "max_samples",
+        f"{cfg.max_samples} samples: {cfg.agent.name}'s GP could grow to "
+        f"{(factor + caches) / gib:.1f} GiB (exact-GP factor {factor / gib:.1f}{where}); the cap "
+        f"is {GP_MEMORY_BUDGET / gib:g} GiB, so {fix} (docs/config.md, Ranges and caps)",
+    )
 
 
-def check_rung_sizes(cfg: Config, resolved: list[RungConfig], cells: list[int]) -> None:
+def check_rung_sizes(
+    cfg: Config, resolved: list[RungConfig], cells: list[int], arena: str = "the arena"
+) -> None:
     """The caps that need the scene: cells per rung, the resolved ``dt``, a GP learner's
-    memory (``cells``: each rung's grid size)."""
+    memory (``cells``: each rung's grid size; ``arena`` names the scene's arena)."""
     for i, (rc, n) in enumerate(zip(resolved, cells, strict=True)):
         if n > MAX_RUNG_CELLS:
             auto = " (auto: the scene's)" if cfg.rung(i).cell_size == "auto" else ""
             raise ConfigError(
                 f"rungs[{i}].cell_size",
-                f"cells of {rc.cell_size:g} m{auto} give {n:,} cells; at most "
+                f"cells of {rc.cell_size:g} m{auto} over {arena} make {n:,} cells; at most "
                 f"{MAX_RUNG_CELLS:,} per rung: use larger cells",
             )
         if rc.dt not in RANGES["rungs.dt"]:
@@ -495,7 +504,7 @@ def load_dataclass(cls: type, path: str | Path | None, overrides: dict[str, Any]
         return from_dict(cls, data, "")
     except ConfigError as e:
         if source:
-            raise ConfigError(e.key, str(e).split(": ", 1)[1], source) from None
+            raise e.in_file(source) from None
         raise
 
 

@@ -1,5 +1,7 @@
 """Errors that reach the user as one clear message (the CLI exits with status 2)."""
 
+from __future__ import annotations
+
 
 class MfrlError(Exception):
     """Base class for errors caused by user input, printed without a traceback."""
@@ -25,5 +27,11 @@ class ConfigError(MfrlError):
 
     def __init__(self, key: str, message: str, source: str | None = None):
         self.key = key
+        self.message = message
+        self.source = source
         prefix = f"{source}: " if source else ""
         super().__init__(f"{prefix}config key '{key}': {message}")
+
+    def in_file(self, source: object) -> ConfigError:
+        """This error naming the config file ``source`` (unchanged if it names one already)."""
+        return self if self.source else ConfigError(self.key, self.message, str(source))

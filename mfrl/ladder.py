@@ -121,13 +121,15 @@ def resolve_rungs(cfg: Config, scene: Scene) -> list[RungConfig]:
         cost = rc.cost if rc.cost != "auto" else float(10**i)
         noise = rc.noise if rc.noise != "auto" else (0.3 if i == 0 and len(cfg.ladder) > 1 else 0.1)
         out.append(replace(rc, level=level, cell_size=cell, dt=dt, cost=cost, noise=noise))
+    xmin, ymin, xmax, ymax = scene.bounds
     cells = []
-    for i, rc in enumerate(out):
+    for rc in out:
         try:
             cells.append(math.prod(grid_shape(scene.bounds, rc.cell_size)))
-        except GridSizeError as e:
-            raise ConfigError(f"rungs[{i}].cell_size", str(e)) from None
-    check_rung_sizes(cfg, out, cells)
+        except GridSizeError:  # far too many: count them without the grid's rounding
+            cells.append(round((xmax - xmin) * (ymax - ymin) / rc.cell_size**2))
+    arena = f"the {xmax - xmin:g} x {ymax - ymin:g} m arena of {scene.path.name}"
+    check_rung_sizes(cfg, out, cells, arena)
     return out
 
 

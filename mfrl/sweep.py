@@ -16,7 +16,6 @@ import json
 import math
 import re
 import time
-import tomllib
 import warnings
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -25,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from mfrl.config import Config, from_dict
+from mfrl.config import Config, from_dict, read_toml
 from mfrl.errors import ConfigError, MfrlError
 
 SWEEP_KEYS = ("name", "base", "config", "agents", "vary", "seeds")
@@ -80,6 +79,7 @@ class Sweep:
                     for k, v in {**overrides, **params, "seed": seed}.items():
                         set_dotted(data, k, v)
                     out.append(RunSpec(run_id(label, params, seed), label, params, seed, data))
+        _refuse_shared_ids(out, self.vary, str(self.path))
         return out
 
 
@@ -91,11 +91,9 @@ def load_sweep(path: str | Path) -> Sweep:
     path = Path(path)
     src = str(path)
     try:
-        raw = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise SweepError("<file>", f"no such file: {path}") from None
-    except tomllib.TOMLDecodeError as e:
-        raise SweepError("<file>", f"not valid TOML: {e}", src) from None
+        raw = read_toml(path, "<file>")
+    except ConfigError as e:
+        raise SweepError("<file>", e.message) from None  # the message names the file
     for key in raw:
         if key not in SWEEP_KEYS:
             raise SweepError(key, f"unknown key; allowed: {', '.join(SWEEP_KEYS)}", src)
@@ -105,11 +103,9 @@ def load_sweep(path: str | Path) -> Sweep:
             raise SweepError("base", f"must be a path to a run config, got {raw['base']!r}", src)
         base_path = (path.parent / raw["base"]).resolve()
         try:
-            base = tomllib.loads(base_path.read_text())
-        except FileNotFoundError:
-            raise SweepError("base", f"no such file: {base_path}", src) from None
-        except tomllib.TOMLDecodeError as e:
-            raise SweepError("base", f"{base_path} is not valid TOML: {e}", src) from None
+            base = read_toml(base_path, "base")
+        except ConfigError as e:
+            raise SweepError("base", e.message, src) from None
     config = raw.get("config", {})
     if not isinstance(config, dict):
         raise SweepError("config", "must be a table of run-config keys", src)
@@ -128,9 +124,31 @@ def load_sweep(path: str | Path) -> Sweep:
     if not isinstance(name, str):
         raise SweepError("name", f"must be a string, got {name!r}", src)
     sweep = Sweep(name=name, path=path, agents=agents, vary=vary, seeds=seeds, base=base)
-    for spec in sweep.runs():  # cross-field checks (e.g. rungs beyond the ladder)
+    specs = sweep.runs()
+    for spec in specs:  # cross-field checks (e.g. rungs beyond the ladder)
         _check(spec.config, f"run {spec.id}", src)
+    _check_scenes(specs, "vary.scene" if "scene" in vary else "config.scene", src)
     return sweep
+
+
+def _check_scenes(specs: list[RunSpec], key: str, src: str) -> None:
+    """Load every scene the runs use and resolve every run's rungs against it (the checks that
+    need the scene: cells per rung, a GP learner's memory), before any run starts."""
+    from mfrl.ladder import resolve_rungs
+    from mfrl.scene import load_scene
+
+    scenes: dict[Path, Any] = {}
+    for spec in specs:
+        cfg = from_dict(Config, spec.config, "")
+        path = cfg.scene_path().resolve()
+        try:
+            if path not in scenes:
+                scenes[path] = load_scene(path)
+            resolve_rungs(cfg, scenes[path])
+        except ConfigError as e:
+            raise SweepError(f"run {spec.id}", str(e), src) from None
+        except MfrlError as e:
+            raise SweepError(key, str(e), src) from None
 
 
 def _scene_path(scene: Any, sweep_file: Path) -> Any:
@@ -318,16 +336,59 @@ def set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
 
 
 def run_id(label: str, params: dict[str, Any], seed: int) -> str:
-    parts = [label, *(f"{k}={_fmt(v)}" for k, v in params.items()), f"s{seed}"]
-    return re.sub(r"[^A-Za-z0-9._=+-]", "_", "__".join(parts))
+    """The run's directory name: ``label__key=value__...__sSEED``. Values are exact (a float is
+    written short only where that reads back as the same number) and escaped one to one (``/``
+    is ``%2F``), so different values never share an id; a label's odd characters become ``_``."""
+    parts = [_safe(label), *(f"{_safe(k)}={_escape(_fmt(v))}" for k, v in params.items())]
+    return "__".join([*parts, f"s{seed}"])
+
+
+def _safe(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9._=+-]", "_", text)
+
+
+def _escape(text: str) -> str:
+    """``text`` with every character but ``A-Za-z0-9._+-`` as ``%XX`` (its UTF-8 bytes)."""
+    return re.sub(
+        r"[^A-Za-z0-9._+-]", lambda m: "".join(f"%{b:02X}" for b in m[0].encode()), text
+    )
 
 
 def _fmt(v: Any) -> str:
     if isinstance(v, list):
         return "-".join(map(_fmt, v))
     if isinstance(v, float):
-        return f"{v:g}"
+        short = f"{v:g}"
+        return short if float(short) == v else repr(v)
     return str(v)
+
+
+def _refuse_shared_ids(specs: list[RunSpec], vary: dict[str, list[Any]], src: str) -> None:
+    """Two runs of a sweep never share a run directory: refuse the sweep if their ids meet."""
+    seen: dict[str, RunSpec] = {}
+    for spec in specs:
+        other = seen.setdefault(spec.id, spec)
+        if other is spec:
+            continue
+        if other.label != spec.label:
+            raise SweepError(
+                "agents",
+                f"labels {other.label!r} and {spec.label!r} give the same run id {spec.id!r}; "
+                "rename one",
+                src,
+            )
+        for k, v in spec.params.items():
+            w = other.params[k]
+            if (type(v), v) != (type(w), w):
+                raise SweepError(
+                    f"vary.{k}", f"values {w!r} and {v!r} give the same run id {spec.id!r}", src
+                )
+        for k, values in vary.items():
+            texts = [_fmt(v) for v in values]
+            twice = next((t for t in texts if texts.count(t) > 1), None)
+            if twice is not None:
+                raise SweepError(f"vary.{k}", f"value {twice} appears twice", src)
+        raise SweepError("vary", f"two runs share the id {spec.id!r}", src)  # pragma: no cover
 
 
 # --- running ----------------------------------------------------------------------------------

@@ -78,7 +78,7 @@ def test_expansion_covers_every_combination(sweep_file, tmp_path):
         ("[vary]\nagent.psi = []\n", "vary.agent.psi", "at least one"),
         ('agents = ["sarsa"]\n', "agents[0]", "unknown agent 'sarsa'"),
         ('agents = [{label = "x"}]\n', "agents[0].name", "needs name"),
-        ('agents = [{name = "rmax", agent.m = 0}]\n', "agents[0].agent.m", "> 0"),
+        ('agents = [{name = "rmax", agent.m = 0}]\n', "agents[0].agent.m", "1..100"),
         ("seeds = 0\n", "seeds", "at least 1"),
         ('[config]\nmax_samples = "many"\n', "config.max_samples", "integer"),
         ('base = "nowhere.toml"\n', "base", "no such file"),
@@ -161,19 +161,20 @@ def test_sweep_on_a_local_ray_instance(sweep_file, tmp_path):
 
 def test_a_varied_scene_is_relative_to_the_sweep_file_and_a_bad_one_fails_alone(tmp_path):
     (tmp_path / "tiny.xml").write_text(TINY)
-    (tmp_path / "broken.xml").write_text(TINY.replace('<site name="goal"', '<site name="nogoal"'))
+    (tmp_path / "broken.xml").write_text(TINY)
     path = tmp_path / "v.toml"
     path.write_text(
         'agents = ["gp-single"]\n[config]\nladder = ["grid", "grid"]\nmax_samples = 60\n'
         'eval.episodes = 1\n[vary]\nscene = ["tiny.xml", "broken.xml"]\n'
     )
-    runs = load_sweep(path).runs()
-    assert {r.config["scene"] for r in runs} == {
+    sweep = load_sweep(path)
+    assert {r.config["scene"] for r in sweep.runs()} == {
         str(tmp_path / n) for n in ("tiny.xml", "broken.xml")
     }
-    # In a process pool, the broken scene's SceneError (not picklable as raised) comes back as
-    # its message, and the other run still finishes.
-    result = run_sweep(load_sweep(path), tmp_path / "out", workers=2, progress=False, plots=False)
+    # A scene broken after the sweep was checked: in a process pool, its SceneError (not
+    # picklable as raised) comes back as its message, and the other run still finishes.
+    (tmp_path / "broken.xml").write_text(TINY.replace('<site name="goal"', '<site name="nogoal"'))
+    result = run_sweep(sweep, tmp_path / "out", workers=2, progress=False, plots=False)
     assert result.ran == 1 and len(result.failed) == 1
     (error,) = result.failed.values()
     assert error.startswith("SceneError: ") and "broken.xml" in error and "goal" in error

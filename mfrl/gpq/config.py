@@ -14,7 +14,19 @@ from typing import Any, Literal
 
 import tomli_w
 
-from mfrl.config import load_dataclass
+from mfrl.config import (
+    BIG,
+    MAX_DT,
+    MAX_FIT_POINTS,
+    MAX_LENGTH,
+    MAX_LEVEL,
+    MAX_RESTARTS,
+    MAX_SEED,
+    MAX_SPEED,
+    Range,
+    check_range,
+    load_dataclass,
+)
 from mfrl.errors import ConfigError
 
 #: Horizontal beam directions of the quadrotor (body azimuth, degrees CCW from forward).
@@ -175,8 +187,121 @@ def _range(key: str, pair: list[float], low: float = 0.0) -> None:
     )
 
 
+#: Samples of one learner in one simulator (a sparse GP of ``n_inducing`` points over n samples
+#: holds n x n_inducing doubles: 0.8 GB at both caps).
+MAX_SAMPLES = 50_000
+#: Inducing points of the sparse Q-GP (its m x m factors: 32 MB at the cap).
+MAX_INDUCING = 2000
+#: Obstacles of a random world, collision sub-steps, readings per beam, Q-table bins, epochs,
+#: fitted-Q iterations and optimiser iterations.
+MAX_COUNT = 1000
+MAX_ITERS = 10_000
+
+_COUNT = Range(0, MAX_COUNT, integer=True)
+_POSITIVE_COUNT = Range(1, MAX_COUNT, integer=True)
+_SAMPLES = Range(1, MAX_SAMPLES, integer=True)
+_ITERS = Range(1, MAX_ITERS, integer=True)
+_LENGTH = Range(0, MAX_LENGTH, low_open=True)
+_SPEED = Range(0, MAX_SPEED)
+_SEED = Range(0, MAX_SEED, integer=True)
+_FINITE = Range(-BIG, BIG)
+
+#: The range of every number of ``mfrl gpq``'s config (docs/gpq.md); lists: each item.
+RANGES: dict[str, Range] = {
+    "seed": _SEED,
+    "eval_seed": _SEED,
+    "epochs_2d": _POSITIVE_COUNT,
+    "epoch_actions_2d": _SAMPLES,
+    "eval_epochs": _POSITIVE_COUNT,
+    "task.speed": Range(0, MAX_SPEED, low_open=True),
+    "task.action_dt": Range(0, MAX_DT, low_open=True),
+    "task.turn_deg": Range(0, 90, low_open=True),
+    "task.robot_radius": _LENGTH,
+    "task.crash_penalty": _FINITE,
+    "task.reward_scale": Range(0, BIG, low_open=True),
+    "task.sensor.angles_deg": Range(-180, 180, low_open=True),
+    "task.sensor.range_max": _LENGTH,
+    "task.sensor.levels": _COUNT,
+    "world.half_size": _LENGTH,
+    "world.n_static": _COUNT,
+    "world.static_radius": _LENGTH,
+    "world.n_boxes": _COUNT,
+    "world.box_half": _LENGTH,
+    "world.n_moving": _COUNT,
+    "world.moving_radius": _LENGTH,
+    "world.moving_speed": _SPEED,
+    "world.substeps": _POSITIVE_COUNT,
+    "world.clearance": _LENGTH,
+    "gpq.gamma": Range(0, 1, low_open=True, high_open=True),
+    "gpq.n_inducing": Range(1, MAX_INDUCING, integer=True),
+    "gpq.max_iters": _ITERS,
+    "gpq.tol": Range(0, BIG, low_open=True),
+    "gpq.hyper_refits": Range(0, MAX_COUNT, integer=True),
+    "gpq.max_fit_points": Range(2, MAX_FIT_POINTS, integer=True),
+    "gpq.restarts": Range(0, MAX_RESTARTS, integer=True),
+    "gpq.maxiter": _ITERS,
+    "gpq.length_scale_bounds": Range(1e-9, BIG),
+    "gpq.noise_var_bounds": Range(1e-12, BIG),
+    "qlearning.gamma": Range(0, 1, low_open=True, high_open=True),
+    "qlearning.alpha": Range(0, 1, low_open=True),
+    "qlearning.epsilon_start": Range(0, 1),
+    "qlearning.epsilon_end": Range(0, 1),
+    "qlearning.epsilon_decay": Range(1, MAX_SAMPLES, integer=True),
+    "qlearning.bins": Range(2, MAX_COUNT, integer=True),
+    "qlearning.q_init": _FINITE,
+    "mujoco.level": Range(0, MAX_LEVEL, integer=True),
+    "mujoco.range_noise": Range(0, MAX_LENGTH),
+    "mujoco.altitude_gain": Range(0, MAX_SPEED, low_open=True),
+    "mujoco.epochs": _POSITIVE_COUNT,
+    "mujoco.epoch_actions": _SAMPLES,
+    "mujoco.refit_every": _SAMPLES,
+    "mujoco.wind_speed": _SPEED,
+    "mujoco.wind_direction_deg": Range(-360, 360),
+    "mujoco.gust_amplitude": _SPEED,
+    "mujoco.gust_rate": Range(0, 1e3),
+    "mujoco.gust_duration": Range(0, BIG, low_open=True),
+    "mujoco.turbulence": _SPEED,
+    "mfrl.psi": Range(0, BIG, low_open=True),
+    "mfrl.Psi": Range(0, BIG, low_open=True),
+    "mfrl.history": _SAMPLES,
+    "mfrl.update_every": _SAMPLES,
+    "mfrl.initial_samples": _SAMPLES,
+    "mfrl.top_initial_samples": _SAMPLES,
+    "mfrl.window": _SAMPLES,
+    "mfrl.max_crashes": Range(0, MAX_SAMPLES, integer=True),
+    "mfrl.min_reward": _FINITE,
+    "mfrl.max_samples": _SAMPLES,
+    "mfrl.max_top_samples": _SAMPLES,
+}
+
+
+def _check_ranges(cfg: GPQRunConfig) -> None:
+    for key, allowed in RANGES.items():
+        obj: Any = cfg
+        *tables, name = key.split(".")
+        for t in tables:
+            obj = getattr(obj, t)
+        value = getattr(obj, name)
+        if isinstance(value, list):
+            for i, v in enumerate(value):
+                check_range(f"{key}[{i}]", v, allowed)
+        else:
+            check_range(key, value, allowed)
+    for key, a, b in (
+        ("epochs_2d", cfg.epochs_2d, cfg.epoch_actions_2d),
+        ("mujoco.epochs", cfg.mujoco.epochs, cfg.mujoco.epoch_actions),
+    ):
+        _check(
+            a * b <= MAX_SAMPLES,
+            key,
+            f"{a} epochs of {b} actions: at most {MAX_SAMPLES} samples per learner and simulator",
+        )
+
+
 def validate(cfg: GPQRunConfig) -> None:
-    """Check every value; raise ConfigError naming the first bad key."""
+    """Check every value (ranges: RANGES, docs/gpq.md); raise ConfigError naming the first bad
+    key."""
+    _check_ranges(cfg)
     s, t, w, g, q, m, f = (
         cfg.task.sensor,
         cfg.task,

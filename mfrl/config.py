@@ -186,6 +186,8 @@ def validate(cfg: Config) -> None:
     if cfg.agent.name not in AGENTS:
         allowed = ", ".join(AGENTS)
         raise ConfigError("agent.name", f"unknown agent {cfg.agent.name!r}; allowed: {allowed}")
+    if not cfg.scene or "\0" in cfg.scene or len(cfg.scene) > MAX_PATH:
+        raise ConfigError("scene", f"must be a file path or scene name, got {cfg.scene!r:.80}")
     tables = {"": cfg, "agent": cfg.agent, "gp": cfg.gp, "eval": cfg.eval}
     for key, allowed in RANGES.items():
         table, _, name = key.rpartition(".")
@@ -265,6 +267,8 @@ def check_range(key: str, value: Any, allowed: Range) -> None:
 
 
 # --- ranges and caps (docs/config.md, "Ranges and caps") ----------------------------------------
+#: Longest path (Linux's PATH_MAX).
+MAX_PATH = 4096
 #: Seeds: what numpy and the standard library accept everywhere.
 MAX_SEED = 2**32 - 1
 #: Samples of one run: the sample log is about 250 bytes a line (250 MB at the cap), and a grid
@@ -462,6 +466,8 @@ def _validate_mavlink(prefix: str, r: RungConfig) -> None:
             f"{prefix}.fence_alt",
             f'needs [min, max] with 0 <= min < max or "auto", got {r.fence_alt}',
         )
+    if "\0" in r.signing_key_file:
+        raise ConfigError(f"{prefix}.signing_key_file", "must be a file path")
     known = r.fence_alt != "auto" and r.altitude != "auto"
     if known and not r.fence_alt[0] <= r.altitude <= r.fence_alt[1]:  # type: ignore[index]
         raise ConfigError(

@@ -9,9 +9,12 @@ the class hierarchy of ``<default>`` elements, which MjSpec does not expose, com
 
 from __future__ import annotations
 
+import math
 import re
 import xml.etree.ElementTree as ET
+from collections.abc import Iterator
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from xml.parsers import expat
 
@@ -53,6 +56,12 @@ MIN_CELL = 1e-3
 #: Largest reward magnitude and motion period (s): finite values a value function can add up.
 MAX_REWARD = 1e6
 MAX_PERIOD = 1e6
+#: Largest scene file, bytes (the shipped scenes are under 10 KB; MuJoCo compiles about 1 MB of
+#: MJCF a second).
+MAX_FILE_BYTES = 4_000_000
+#: Most obstacle geoms: each level's occupancy rasterises every one (about 50 microseconds each
+#: on a small footprint), so 10,000 take about half a second per level.
+MAX_OBSTACLES = 10_000
 
 _LEVEL_RE = re.compile(r"level(\d+)")
 _LINE_RE = re.compile(r"line (\d+)")
@@ -117,7 +126,12 @@ class Obstacle:
 
         ``cell_size=0`` asks instead whether each point lies strictly inside the footprint.
         """
-        return _Footprint.of(self).overlaps(np.atleast_2d(centres), 0.5 * cell_size)
+        return self.footprint.overlaps(np.atleast_2d(centres), 0.5 * cell_size)
+
+    @cached_property
+    def footprint(self) -> _Footprint:
+        """The ground footprint (computed once: the obstacle never changes)."""
+        return _Footprint.of(self)
 
     def contains(self, xy) -> bool:
         """Whether the point ``xy`` lies strictly inside the footprint."""
@@ -169,20 +183,42 @@ class Scene:
         is that of the highest of these <= L."""
         return tuple(sorted({0} | {o.level for o in self.obstacles if not o.moving}))
 
+    def occupancies(self, cell_size: float | None = None) -> Iterator[tuple[int, OccupancyGrid]]:
+        """``(level, occupancy(cell_size, level))`` for each of :attr:`levels`, in order, each
+        built on the one before (every obstacle is rasterised once)."""
+        grid = OccupancyGrid.empty(self.bounds, self.cell_size if cell_size is None else cell_size)
+        blocked = grid.blocked.copy()
+        for level in self.levels:
+            for obstacle in self.obstacles:
+                if obstacle.level == level and not obstacle.moving:
+                    _rasterise(obstacle, grid, blocked)
+            yield level, OccupancyGrid(grid.origin, grid.cell_size, blocked.copy())
+
 
 def _rasterise(obstacle: Obstacle, grid: OccupancyGrid, blocked: np.ndarray) -> None:
     """Mark in ``blocked`` the cells of ``grid`` that the obstacle's footprint overlaps, testing
     only the cells of its bounding box."""
-    fp = _Footprint.of(obstacle)
+    fp = obstacle.footprint
     half = 0.5 * grid.cell_size
     reach = fp.half_extent() + half
     box = []
     for axis, n in enumerate(grid.shape):
         lo = (fp.centre[axis] - reach[axis] - grid.origin[axis]) / grid.cell_size - 0.5
         hi = (fp.centre[axis] + reach[axis] - grid.origin[axis]) / grid.cell_size - 0.5
-        box.append((int(np.clip(np.floor(lo), 0, n)), int(np.clip(np.ceil(hi) + 1, 0, n))))
+        box.append((min(max(math.floor(lo), 0), n), min(max(math.ceil(hi) + 1, 0), n)))
     (x0, x1), (y0, y1) = box
     if x0 >= x1 or y0 >= y1:
+        return
+    if fp.axes is None and (np.abs(fp.gens).min(axis=1) == 0.0).all():
+        # An axis-aligned rectangle: a cell is blocked when its centre lies strictly inside the
+        # rectangle grown by the cell, axis by axis (what the general test below computes).
+        grown = np.abs(fp.gens).sum(axis=0) + half - TOUCH_TOL
+        inside = [
+            np.abs(fp.centre[k] - (grid.origin[k] + (np.arange(a, b) + 0.5) * grid.cell_size))
+            < grown[k]
+            for k, (a, b) in enumerate(box)
+        ]
+        blocked[x0:x1, y0:y1] |= inside[0][:, None] & inside[1][None, :]
         return
     ix, iy = np.meshgrid(np.arange(x0, x1), np.arange(y0, y1), indexing="ij")
     centres = np.stack(
@@ -557,6 +593,10 @@ def _obstacles(
         for a in arrays:
             a.setflags(write=False)
         obstacles.append(Obstacle(label, OBSTACLE_TYPES[gtype], level, *arrays, motion=motion))
+        if len(obstacles) > MAX_OBSTACLES:
+            raise SceneError(
+                path, f"more than {MAX_OBSTACLES:,} obstacles; at most {MAX_OBSTACLES:,}", element
+            )
     return obstacles
 
 
@@ -587,6 +627,8 @@ def load_scene(path: str | Path) -> Scene:
         raise SceneError(path, "file not found")
     if not path.is_file():
         raise SceneError(path, "not a file")
+    if path.stat().st_size > MAX_FILE_BYTES:
+        raise SceneError(path, f"larger than {MAX_FILE_BYTES:,} bytes: not a scene file")
     root, lines = _parse_xml(path)
     if root.tag != "mujoco":
         raise SceneError(path, "the root element must be <mujoco>", root.tag, lines.get(id(root)))
@@ -656,6 +698,9 @@ def _check_sites(scene: Scene, sites: dict[str, tuple[np.ndarray, int | None]]) 
         for ob in scene.obstacles:
             if ob.moving:  # absent from the grid, like the occupancy
                 continue
+            reach = ob.footprint.half_extent() + 0.5 * grid.cell_size
+            if (np.abs(square - ob.footprint.centre) >= reach).any():
+                continue  # the footprint's bounding box misses the site's cell
             if ob.contains(xy):
                 what = f"inside obstacle '{ob.name}' (level {ob.level})"
             elif ob.overlaps(square, grid.cell_size)[0]:
@@ -668,8 +713,7 @@ def _check_sites(scene: Scene, sites: dict[str, tuple[np.ndarray, int | None]]) 
 def _check_reachable(scene: Scene, goal_line: int | None) -> None:
     """The goal can be reached from the start at every ladder level (the occupancy changes only
     at the levels in ``scene.levels``)."""
-    for level in scene.levels:
-        grid = scene.occupancy(level=level)
+    for level, grid in scene.occupancies():
         start, goal = grid.cell_of(scene.start), grid.cell_of(scene.goal)
         region = grid.region_of(start)
         if region[goal]:

@@ -21,8 +21,8 @@ def check_scene(path: str | Path) -> str:
     """Load and validate the scene at ``path``; return the report (raises SceneError)."""
     scene = load_scene(path)
     xmin, ymin, xmax, ymax = scene.bounds
-    grid = scene.occupancy()
-    outside = OccupancyGrid.empty(scene.bounds, scene.cell_size).blocked
+    grid = OccupancyGrid.empty(scene.bounds, scene.cell_size)
+    outside = grid.blocked
     nx, ny = grid.shape
     start, goal = grid.cell_of(scene.start), grid.cell_of(scene.goal)
     r = scene.rewards
@@ -37,14 +37,13 @@ def check_scene(path: str | Path) -> str:
         f"start       {_xy(scene.start)} in cell {start}",
         f"goal        {_xy(scene.goal)} in cell {goal}",
     ]
-    seen: dict[int, tuple[int, int | None]] = {}  # by the last level where obstacles change
+    seen = {  # by each level where obstacles appear: blocked cells, moves to the goal
+        level: (int((g.blocked & ~outside).sum()), g.shortest_path_steps(start, goal))
+        for level, g in scene.occupancies()
+    }
     for level in range(scene.max_level + 1):
         obstacles = scene.obstacles_at(level)
-        key = max(v for v in scene.levels if v <= level)
-        if key not in seen:
-            g = scene.occupancy(level=level)
-            seen[key] = int((g.blocked & ~outside).sum()), g.shortest_path_steps(start, goal)
-        n_blocked, steps = seen[key]
+        n_blocked, steps = seen[max(v for v in seen if v <= level)]
         names = ", ".join(f"{o.name} ({o.geom_type})" for o in obstacles) or "none"
         listing = textwrap.wrap(
             f"{len(obstacles)} obstacle{'s' * (len(obstacles) != 1)}: {names}",

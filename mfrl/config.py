@@ -271,14 +271,14 @@ def check_range(key: str, value: Any, allowed: Range) -> None:
 MAX_PATH = 4096
 #: Seeds: what numpy and the standard library accept everywhere.
 MAX_SEED = 2**32 - 1
-#: Samples of one run: the sample log is about 250 bytes a line (250 MB at the cap), and a grid
-#: rung's sample costs the tabular learners well under a millisecond.
+#: Samples of one run: the sample log takes about 160 bytes a line (160 MB at the cap), and a
+#: tabular learner's grid sample about 2 ms on a loaded core (half an hour at the cap).
 MAX_SAMPLES = 1_000_000
 #: Rungs of a ladder, and the highest scene level (as mfrl.scene.MAX_LEVEL).
 MAX_RUNGS = 16
 MAX_LEVEL = 15
 #: Cells of one rung's grid: a GP learner keeps planning tables of about 3.5 KB a cell and spends
-#: about 50 microseconds a cell on each sample (0.35 GB and 5 s a sample at the cap).
+#: 30 to 50 microseconds a cell on each sample (0.35 GB and 3 to 5 s a sample at the cap).
 MAX_RUNG_CELLS = 100_000
 #: Lengths in metres (as mfrl.scene.MAX_COORD) and the finest cell (as mfrl.scene.MIN_CELL).
 MAX_LENGTH = 1e6
@@ -429,10 +429,9 @@ def _validate_mavlink(prefix: str, r: RungConfig) -> None:
         "link_return_timeout",
         "connect_timeout",
         "command_timeout",
-        "setpoint_rate",
     ):
         check_range(f"{prefix}.{key}", getattr(r, key), Range(0, BIG, low_open=True))
-    if r.setpoint_rate <= 2.0 or r.setpoint_rate > 1000.0:
+    if not 2.0 < r.setpoint_rate <= 1000.0:
         raise ConfigError(
             f"{prefix}.setpoint_rate",
             f"must be > 2 Hz (PX4 leaves OFFBOARD) and <= 1000 Hz, got {r.setpoint_rate}",

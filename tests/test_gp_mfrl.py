@@ -10,12 +10,27 @@ from mfrl.run import execute, prepare
 from mfrl.runlog import Sample
 from mfrl.scene import load_scene
 
+#: Samples a test may take to get where it is going (the runs here take 20 to 180): a regression
+#: fails the test instead of hanging it.
+STEP_LIMIT = 2000
+
 
 def build(**overrides):
     cfg = load_config(**overrides)
     scene = load_scene(cfg.scene_path())
     rcs = resolve_rungs(cfg, scene)
     return make_agent(cfg, Ladder.build(cfg, scene, rcs), rcs)
+
+
+def step_until(agent, reached, limit: int = STEP_LIMIT, log: list | None = None) -> None:
+    """Step ``agent`` until ``reached()``; fail after ``limit`` samples (``log`` gets them)."""
+    for _ in range(limit):
+        if reached():
+            return
+        sample = agent.step()
+        if log is not None:
+            log.append(sample)
+    assert reached(), f"not reached in {limit} samples"
 
 
 def test_coarse_to_fine_ladder_of_4_2_1_m_cells(tmp_path):
@@ -36,8 +51,7 @@ def test_coarse_to_fine_ladder_of_4_2_1_m_cells(tmp_path):
 def test_starts_at_the_bottom_and_moves_up_when_confident():
     agent = build(ladder="grid,grid", seed=1)
     assert agent.d == 0
-    while not agent.switches:
-        agent.step()
+    step_until(agent, lambda: bool(agent.switches))
     first = agent.switches[0]
     assert (first["from"], first["to"], first["reason"]) == (0, 1, "up")
     assert agent.epoch == 1 and len(agent.history) == 1  # the sample after the switch
@@ -46,8 +60,7 @@ def test_starts_at_the_bottom_and_moves_up_when_confident():
 
 def test_steps_down_where_the_lower_rung_is_uncertain():
     agent = build(ladder="grid,grid", seed=0)
-    while not agent.switches or agent.d != 1:
-        agent.step()
+    step_until(agent, lambda: bool(agent.switches) and agent.d == 1)
     # Pretend the lower rung knows nothing about the next state-action: the agent must go down.
     agent.cfg.agent.psi = -1.0
     agent.choose()
@@ -64,8 +77,7 @@ def test_no_switching_with_extreme_thresholds():
 
 def test_the_policy_avoids_a_wall_only_the_top_rung_has():
     agent = build(ladder="grid,grid", seed=0)
-    while not agent.done():
-        agent.step()
+    step_until(agent, agent.done)
     assert agent.converged
     grid = agent.ladder.top.grid
     policy = agent.policy()
@@ -110,8 +122,7 @@ def test_explores_when_a_wrong_confident_model_puts_the_goal_out_of_reach(explor
     log = [_blocked(0, (9.0, 10.0), 2), _blocked(1, (10.0, 9.0), 0)]  # east, north into the goal
     for s in log:
         agent.observe(s, live=False)
-    while not agent.done() and agent.n_samples < 1500:
-        log.append(agent.step())
+    step_until(agent, lambda: agent.done() or agent.n_samples >= 1500, log=log)
     if explore:
         assert agent.converged and agent.goals_per_rung[1] > 0
         marked = [s for s in log if s.info.get("exploring")]
@@ -127,8 +138,7 @@ def test_explores_when_a_wrong_confident_model_puts_the_goal_out_of_reach(explor
 
 def test_converges_only_at_a_goal_reached_from_the_start():
     agent = build(ladder="grid,grid", seed=0, agent={"verified_path": False})
-    while agent.d != agent.top:
-        agent.step()
+    step_until(agent, lambda: agent.d == agent.top)
     agent.V0 = (agent.top, agent.plan(agent.top, fresh=True).V.copy())  # values have settled
     agent.from_start = False  # this episode began where the step up put the agent
     agent.on_goal()
@@ -140,8 +150,7 @@ def test_converges_only_at_a_goal_reached_from_the_start():
 
 def test_converges_only_when_the_greedy_path_was_sampled_in_the_top_rung():
     agent = build(ladder="grid,grid", seed=0, agent={"verified_path": True})
-    while agent.d != agent.top:
-        agent.step()
+    step_until(agent, lambda: agent.d == agent.top)
     agent.V0 = (agent.top, agent.plan(agent.top, fresh=True).V.copy())  # values have settled
     agent.top_sampled[:] = False  # the greedy path is all untried in the top rung
     agent.from_start = True
@@ -151,6 +160,7 @@ def test_converges_only_when_the_greedy_path_was_sampled_in_the_top_rung():
     tab = agent.views[agent.top].tabular(rung.scene.rewards, rung.goal_cell)
     cell, path = rung.start_cell, []
     while cell != rung.goal_cell:  # the plan's most likely path
+        assert len(path) < rung.grid.n_cells, "the most likely path goes round in a loop"
         a = int(policy[cell])
         path.append((cell, a))
         cell = int(tab.succ[cell, a, tab.prob[cell, a].argmax()])
@@ -171,8 +181,7 @@ def test_a_top_rung_run_converges_on_a_policy_that_reaches_the_goal(tmp_path):
 
 def test_verified_path_prefers_a_flown_action_among_near_equal_ones():
     agent = build(ladder="grid,grid", seed=0, agent={"verified_path": True})
-    while agent.d != agent.top:
-        agent.step()
+    step_until(agent, lambda: agent.d == agent.top)
     plan = agent.plan(agent.top, fresh=True)
     agent.top_sampled[:] = False
     assert np.array_equal(agent.policy(), plan.policy)  # nothing flown: the plan's own choice

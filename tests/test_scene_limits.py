@@ -13,7 +13,7 @@ import pytest
 
 from mfrl.errors import SceneError
 from mfrl.grid import MAX_CELLS, GridSizeError, OccupancyGrid, grid_shape
-from mfrl.scene import MAX_LEVEL, MAX_OBSTACLES, load_scene
+from mfrl.scene import MAX_LEVEL, MAX_OBSTACLES, Obstacle, Rewards, Scene, load_scene
 from mfrl.scene_check import check_scene
 from scenes import scene_xml
 
@@ -283,3 +283,36 @@ def test_shipped_scenes_load_unchanged():
                 )
                 is not None
             )
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_rectangles_rasterised_by_intervals_match_the_general_test(seed):
+    """Upright boxes at multiples of 90 degrees take the interval shortcut; it blocks exactly the
+    cells the general footprint test does, edges and corners that only touch included."""
+    rng = np.random.default_rng(seed)
+    obstacles = []
+    for i in range(40):
+        yaw = rng.integers(4) * np.pi / 2
+        c, s = np.cos(yaw), np.sin(yaw)
+        rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        pos = np.append(np.round(rng.uniform(-6, 6, 2) * 4) / 4, 1.0)  # often on cell edges
+        size = np.append(np.round(rng.uniform(0.1, 2.0, 2) * 4) / 4, 1.0)
+        obstacles.append(Obstacle(f"b{i}", "box", 0, pos, rot, size))
+    scene = Scene(
+        path=Path("random.xml"),
+        bounds=(-7.0, -7.0, 7.0, 7.0),
+        cell_size=1.0,
+        start=np.zeros(2),
+        goal=np.zeros(2),
+        altitude=1.0,
+        rewards=Rewards(),
+        obstacles=tuple(obstacles),
+    )
+    for cell in (1.0, 0.5, 0.75, 2.0):
+        grid = scene.occupancy(cell_size=cell)
+        reference = OccupancyGrid.empty(scene.bounds, cell).blocked.copy()
+        centres = OccupancyGrid.empty(scene.bounds, cell).centres()
+        for ob in obstacles:
+            general = ob.footprint.overlaps(centres, 0.5 * cell)  # no shortcut here
+            reference |= general.reshape(reference.shape)
+        np.testing.assert_array_equal(grid.blocked, reference)

@@ -8,6 +8,7 @@ See docs/config.md for every key.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -543,11 +544,16 @@ def read_toml(path: Path, key: str) -> dict[str, Any]:
         raise ConfigError(key, f"{path} nests too deeply to be a config") from None
 
 
+@functools.cache
+def _type_hints(cls: type) -> dict[str, Any]:
+    return get_type_hints(cls)
+
+
 def from_dict(cls: type, data: dict[str, Any], prefix: str) -> Any:
     """Build dataclass ``cls`` from ``data``, checking every key and type."""
     if not isinstance(data, dict):
         raise ConfigError(prefix.rstrip(".") or "<root>", "must be a table")
-    hints = get_type_hints(cls)
+    hints = _type_hints(cls)
     names = {f.name for f in dataclasses.fields(cls)}
     kwargs: dict[str, Any] = {}
     for key, value in data.items():

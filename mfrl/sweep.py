@@ -125,21 +125,20 @@ def load_sweep(path: str | Path) -> Sweep:
         raise SweepError("name", f"must be a string, got {name!r}", src)
     sweep = Sweep(name=name, path=path, agents=agents, vary=vary, seeds=seeds, base=base)
     specs = sweep.runs()
-    for spec in specs:  # cross-field checks (e.g. rungs beyond the ladder)
-        _check(spec.config, f"run {spec.id}", src)
-    _check_scenes(specs, "vary.scene" if "scene" in vary else "config.scene", src)
+    # cross-field checks (e.g. rungs beyond the ladder)
+    configs = [_check(spec.config, f"run {spec.id}", src) for spec in specs]
+    _check_scenes(specs, configs, "vary.scene" if "scene" in vary else "config.scene", src)
     return sweep
 
 
-def _check_scenes(specs: list[RunSpec], key: str, src: str) -> None:
+def _check_scenes(specs: list[RunSpec], configs: list[Config], key: str, src: str) -> None:
     """Load every scene the runs use and resolve every run's rungs against it (the checks that
     need the scene: cells per rung, a GP learner's memory), before any run starts."""
     from mfrl.ladder import resolve_rungs
     from mfrl.scene import load_scene
 
     scenes: dict[Path, Any] = {}
-    for spec in specs:
-        cfg = from_dict(Config, spec.config, "")
+    for spec, cfg in zip(specs, configs, strict=True):
         path = cfg.scene_path().resolve()
         try:
             if path not in scenes:

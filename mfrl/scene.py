@@ -56,11 +56,11 @@ MIN_CELL = 1e-3
 #: Largest reward magnitude and motion period (s): finite values a value function can add up.
 MAX_REWARD = 1e6
 MAX_PERIOD = 1e6
-#: Largest scene file, bytes (the shipped scenes are under 10 KB; MuJoCo compiles about 1 MB of
-#: MJCF a second).
+#: Largest scene file, bytes: the shipped scenes are under 10 KB, and MAX_OBSTACLES geoms take
+#: under 1 MB.
 MAX_FILE_BYTES = 4_000_000
-#: Most obstacle geoms: each level's occupancy rasterises every one (about 50 microseconds each
-#: on a small footprint), so 10,000 take about half a second per level.
+#: Most obstacle geoms: loading rasterises each once and checks it against the start and goal;
+#: 10,000 boxes on two levels loaded in about 8 s on a busy core.
 MAX_OBSTACLES = 10_000
 
 _LEVEL_RE = re.compile(r"level(\d+)")

@@ -198,7 +198,7 @@ def validate(cfg: Config) -> None:
         else:
             check_range(key, getattr(tables[table], name), allowed)
     a, g = cfg.agent, cfg.gp
-    if a.history > cfg.max_samples:
+    if a.name in GP_AGENTS and a.history > cfg.max_samples:
         raise ConfigError(
             "agent.history",
             f"{a.history} exceeds max_samples ({cfg.max_samples}): the step-up test needs that "

@@ -60,7 +60,7 @@ MAX_PERIOD = 1e6
 #: under 1 MB.
 MAX_FILE_BYTES = 4_000_000
 #: Most obstacle geoms: loading rasterises each once and checks it against the start and goal;
-#: 10,000 boxes on two levels loaded in about 8 s on a busy core.
+#: 10,000 boxes on two levels loaded in about 6 s on a busy core.
 MAX_OBSTACLES = 10_000
 
 _LEVEL_RE = re.compile(r"level(\d+)")

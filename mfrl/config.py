@@ -164,7 +164,11 @@ class Config:
 def resolve_scene(scene: str | Path) -> Path:
     """A scene path as given, or the name of a scene shipped in ``scenes/``."""
     p = Path(scene)
-    if p.suffix == "" and not p.exists():
+    try:
+        exists = p.exists()
+    except (OSError, ValueError):  # a name too long or with a NUL: load_scene says so
+        exists = False
+    if p.suffix == "" and not exists:
         p = SCENES_DIR / f"{scene}.xml"
     return p
 

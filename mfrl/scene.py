@@ -623,9 +623,13 @@ def _site(
 def load_scene(path: str | Path) -> Scene:
     """Load and validate a scene file; every problem raises one SceneError."""
     path = Path(path)
-    if not path.exists():
+    try:
+        exists, is_file = path.exists(), path.is_file()
+    except (OSError, ValueError) as e:  # a name too long, a NUL character
+        raise SceneError(path, f"not a usable file name: {e}") from None
+    if not exists:
         raise SceneError(path, "file not found")
-    if not path.is_file():
+    if not is_file:
         raise SceneError(path, "not a file")
     if path.stat().st_size > MAX_FILE_BYTES:
         raise SceneError(path, f"larger than {MAX_FILE_BYTES:,} bytes: not a scene file")

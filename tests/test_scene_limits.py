@@ -316,3 +316,9 @@ def test_rectangles_rasterised_by_intervals_match_the_general_test(seed):
             general = ob.footprint.overlaps(centres, 0.5 * cell)  # no shortcut here
             reference |= general.reshape(reference.shape)
         np.testing.assert_array_equal(grid.blocked, reference)
+
+
+@pytest.mark.parametrize("name", ["a" * 300 + ".xml", "nul\0byte.xml"])
+def test_an_unusable_file_name_is_one_error(tmp_path, name):
+    with pytest.raises(SceneError, match="not a usable file name"):
+        load_scene(str(tmp_path) + "/" + name)

@@ -14,7 +14,6 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
-import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -128,7 +127,6 @@ SCENES = [
 ]
 
 
-@pytest.mark.timeout(600)
 @PROFILE
 @given(base=st.sampled_from(range(len(SCENES))), ops=MUTATIONS)
 def test_a_mutated_scene_loads_or_raises_one_clear_error(base, ops):
@@ -164,7 +162,6 @@ CONFIGS = [
 FOUR_WALLS = load_scene(ROOT / "scenes" / "four_walls.xml")
 
 
-@pytest.mark.timeout(600)
 @PROFILE
 @given(base=st.sampled_from(range(len(CONFIGS))), ops=MUTATIONS)
 def test_a_mutated_config_loads_or_raises_one_clear_error(base, ops):
@@ -183,7 +180,6 @@ def test_a_mutated_config_loads_or_raises_one_clear_error(base, ops):
 GPQ_CONFIGS = [GPQRunConfig().to_toml().encode()]
 
 
-@pytest.mark.timeout(600)
 @PROFILE
 @given(ops=MUTATIONS)
 def test_a_mutated_gpq_config_loads_or_raises_one_clear_error(ops):

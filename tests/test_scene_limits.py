@@ -320,5 +320,5 @@ def test_rectangles_rasterised_by_intervals_match_the_general_test(seed):
 
 @pytest.mark.parametrize("name", ["a" * 300 + ".xml", "nul\0byte.xml"])
 def test_an_unusable_file_name_is_one_error(tmp_path, name):
-    with pytest.raises(SceneError, match="not a usable file name|file not found"):
+    with pytest.raises(SceneError, match=r"not a usable file name|file not found"):
         load_scene(str(tmp_path) + "/" + name)

@@ -252,3 +252,13 @@ def test_gpq_config_numbers_are_finite_and_bounded(overrides, key):
     with pytest.raises(ConfigError) as e:
         load_gpq_config(**overrides)
     assert e.value.key == key, str(e.value)
+
+
+def test_the_config_caps_agree_with_the_scene_caps():
+    import mfrl.config as config
+    import mfrl.grid as grid
+    import mfrl.scene as scene
+
+    assert config.MAX_LEVEL == scene.MAX_LEVEL and config.MAX_RUNGS == scene.MAX_LEVEL + 1
+    assert config.MAX_LENGTH == scene.MAX_COORD and config.MIN_CELL == scene.MIN_CELL
+    assert config.MAX_RUNG_CELLS <= grid.MAX_CELLS

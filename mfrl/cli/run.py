@@ -8,7 +8,7 @@ from pathlib import Path
 
 import click
 
-from mfrl.errors import MfrlError
+from mfrl.errors import ConfigError, MfrlError
 
 __all__ = ["run"]
 
@@ -42,7 +42,10 @@ def run(config_path, scene, ladder, seed, agent_name, out, resume, quiet, connec
         cfg = load_config(config_path, scene=scene, ladder=ladder, seed=seed)
         if agent_name is not None:  # replace() re-validates: an unknown name names agent.name
             cfg = replace(cfg, agent=replace(cfg.agent, name=agent_name))
-        cfg, run_dir = prepare(with_connect(cfg, connect), out)
+        try:  # the checks that need the scene (cells per rung, ...) name the file too
+            cfg, run_dir = prepare(with_connect(cfg, connect), out)
+        except ConfigError as e:
+            raise e.in_file(config_path) if config_path else e from None
     click.echo(f"run directory: {run_dir}")
     bar = LearningProgress(cfg.max_samples, cfg.ladder, enabled=not quiet)
     with bar, _warnings_as_lines():

@@ -6,8 +6,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from mfrl.grid import OccupancyGrid
 from mfrl.rungs.base import Rung
+from mfrl.world.grid import OccupancyGrid
 
 
 @dataclass(frozen=True)
@@ -58,7 +58,7 @@ def rollout(
             pos = tr.next_state
             if ep == 0:
                 route.append((float(pos[0]), float(pos[1])))
-            if grid.cells_of(pos)[0] == rung.goal_cell:
+            if rung.at_goal(pos):
                 steps_to_goal.append(t + 1)
                 break
             if tr.done:

@@ -6,15 +6,17 @@ the rung's resolved configuration and a seed.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import replace
 
 import numpy as np
 
-from mfrl.config import Config, RungConfig
+from mfrl.config import Config, RungConfig, check_rung_sizes
 from mfrl.errors import ConfigError
 from mfrl.rungs.base import Rung
-from mfrl.scene import Scene
+from mfrl.world.grid import GridSizeError, grid_shape
+from mfrl.world.scene import Scene
 
 RungFactory = Callable[[Scene, RungConfig, int], Rung]
 #: Rungs that fly a real vehicle (or one in real time): evaluated sparingly (docs/flying.md).
@@ -75,17 +77,9 @@ def _mujoco(scene: Scene, rc: RungConfig, seed: int) -> Rung:
 @register("mujoco-wind")
 def _mujoco_wind(scene: Scene, rc: RungConfig, seed: int) -> Rung:
     from mfrl.rungs.mujoco import MujocoWindRung
-    from mfrl.rungs.wind import WindParams
+    from mfrl.world.wind import WindParams
 
-    wind = WindParams(
-        speed=rc.wind_speed,
-        direction_deg=rc.wind_direction_deg,
-        gust_amplitude=rc.gust_amplitude,
-        gust_rate=rc.gust_rate,
-        gust_duration=rc.gust_duration,
-        turbulence=rc.turbulence,
-        altitude=scene.altitude,
-    )
+    wind = WindParams.from_keys(rc, scene.altitude)
     return MujocoWindRung(scene, wind=wind, **_mujoco_kwargs(rc), seed=seed)
 
 
@@ -110,7 +104,8 @@ def auto_dt(name: str, cell_size: float, speed: float) -> float:
 
 
 def resolve_rungs(cfg: Config, scene: Scene) -> list[RungConfig]:
-    """Every rung's parameters with the ``auto`` values filled in."""
+    """Every rung's parameters with the ``auto`` values filled in, checked against the caps that
+    depend on the scene (``check_rung_sizes``)."""
     out = []
     for i, _name in enumerate(cfg.ladder):
         rc = cfg.rung(i)
@@ -120,6 +115,15 @@ def resolve_rungs(cfg: Config, scene: Scene) -> list[RungConfig]:
         cost = rc.cost if rc.cost != "auto" else float(10**i)
         noise = rc.noise if rc.noise != "auto" else (0.3 if i == 0 and len(cfg.ladder) > 1 else 0.1)
         out.append(replace(rc, level=level, cell_size=cell, dt=dt, cost=cost, noise=noise))
+    xmin, ymin, xmax, ymax = scene.bounds
+    cells = []
+    for rc in out:
+        try:
+            cells.append(math.prod(grid_shape(scene.bounds, rc.cell_size)))
+        except GridSizeError:  # far too many: count them without the grid's rounding
+            cells.append(round((xmax - xmin) * (ymax - ymin) / rc.cell_size**2))
+    arena = f"the {xmax - xmin:g} x {ymax - ymin:g} m arena of {scene.path.name}"
+    check_rung_sizes(cfg, out, cells, arena)
     return out
 
 

@@ -11,9 +11,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.patches import Rectangle
 
-from mfrl.grid import OccupancyGrid
-from mfrl.rungs.base import ACTIONS
+from mfrl.core import ACTIONS
 from mfrl.runlog import read_samples
+from mfrl.world.grid import OccupancyGrid
 
 
 def plot_run(run_dir: Path, agent, policy: np.ndarray, route=None) -> list[str]:

@@ -14,9 +14,11 @@ import copy
 import itertools
 import json
 import math
+import os
 import re
+import signal
+import sys
 import time
-import tomllib
 import warnings
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -25,8 +27,11 @@ from typing import Any
 
 import numpy as np
 
-from mfrl.config import Config, from_dict
+from mfrl.config import Config, from_dict, read_toml
 from mfrl.errors import ConfigError, MfrlError
+from mfrl.progress import ProgressBar
+from mfrl.rundir_lock import SWEEP_LOCK, acquire, park
+from mfrl.runlog import writes_to
 
 SWEEP_KEYS = ("name", "base", "config", "agents", "vary", "seeds")
 RESULTS = "results"  # results.parquet, results.csv
@@ -80,6 +85,7 @@ class Sweep:
                     for k, v in {**overrides, **params, "seed": seed}.items():
                         set_dotted(data, k, v)
                     out.append(RunSpec(run_id(label, params, seed), label, params, seed, data))
+        _refuse_shared_ids(out, self.vary, str(self.path))
         return out
 
 
@@ -91,11 +97,9 @@ def load_sweep(path: str | Path) -> Sweep:
     path = Path(path)
     src = str(path)
     try:
-        raw = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise SweepError("<file>", f"no such file: {path}") from None
-    except tomllib.TOMLDecodeError as e:
-        raise SweepError("<file>", f"not valid TOML: {e}", src) from None
+        raw = read_toml(path, "<file>")
+    except ConfigError as e:
+        raise SweepError("<file>", e.message) from None  # the message names the file
     for key in raw:
         if key not in SWEEP_KEYS:
             raise SweepError(key, f"unknown key; allowed: {', '.join(SWEEP_KEYS)}", src)
@@ -105,11 +109,9 @@ def load_sweep(path: str | Path) -> Sweep:
             raise SweepError("base", f"must be a path to a run config, got {raw['base']!r}", src)
         base_path = (path.parent / raw["base"]).resolve()
         try:
-            base = tomllib.loads(base_path.read_text())
-        except FileNotFoundError:
-            raise SweepError("base", f"no such file: {base_path}", src) from None
-        except tomllib.TOMLDecodeError as e:
-            raise SweepError("base", f"{base_path} is not valid TOML: {e}", src) from None
+            base = read_toml(base_path, "base")
+        except ConfigError as e:
+            raise SweepError("base", e.message, src) from None
     config = raw.get("config", {})
     if not isinstance(config, dict):
         raise SweepError("config", "must be a table of run-config keys", src)
@@ -128,9 +130,30 @@ def load_sweep(path: str | Path) -> Sweep:
     if not isinstance(name, str):
         raise SweepError("name", f"must be a string, got {name!r}", src)
     sweep = Sweep(name=name, path=path, agents=agents, vary=vary, seeds=seeds, base=base)
-    for spec in sweep.runs():  # cross-field checks (e.g. rungs beyond the ladder)
-        _check(spec.config, f"run {spec.id}", src)
+    specs = sweep.runs()
+    # cross-field checks (e.g. rungs beyond the ladder)
+    configs = [_check(spec.config, f"run {spec.id}", src) for spec in specs]
+    _check_scenes(specs, configs, "vary.scene" if "scene" in vary else "config.scene", src)
     return sweep
+
+
+def _check_scenes(specs: list[RunSpec], configs: list[Config], key: str, src: str) -> None:
+    """Load every scene the runs use and resolve every run's rungs against it (the checks that
+    need the scene: cells per rung, a GP learner's memory), before any run starts."""
+    from mfrl.ladder import resolve_rungs
+    from mfrl.world.scene import load_scene
+
+    scenes: dict[Path, Any] = {}
+    for spec, cfg in zip(specs, configs, strict=True):
+        path = cfg.scene_path().resolve()
+        try:
+            if path not in scenes:
+                scenes[path] = load_scene(path)
+            resolve_rungs(cfg, scenes[path])
+        except ConfigError as e:
+            raise SweepError(f"run {spec.id}", str(e), src) from None
+        except MfrlError as e:
+            raise SweepError(key, str(e), src) from None
 
 
 def _scene_path(scene: Any, sweep_file: Path) -> Any:
@@ -318,33 +341,91 @@ def set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
 
 
 def run_id(label: str, params: dict[str, Any], seed: int) -> str:
-    parts = [label, *(f"{k}={_fmt(v)}" for k, v in params.items()), f"s{seed}"]
-    return re.sub(r"[^A-Za-z0-9._=+-]", "_", "__".join(parts))
+    """The run's directory name: ``label__key=value__...__sSEED``. Values are exact (a float is
+    written short only where that reads back as the same number) and escaped one to one (``/``
+    is ``%2F``), so different values never share an id; a label's odd characters become ``_``."""
+    parts = [_safe(label), *(f"{_safe(k)}={_escape(_fmt(v))}" for k, v in params.items())]
+    return "__".join([*parts, f"s{seed}"])
+
+
+def _safe(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9._=+-]", "_", text)
+
+
+def _escape(text: str) -> str:
+    """``text`` with every character but ``A-Za-z0-9._+-`` as ``%XX`` (its UTF-8 bytes)."""
+    return re.sub(r"[^A-Za-z0-9._+-]", lambda m: "".join(f"%{b:02X}" for b in m[0].encode()), text)
 
 
 def _fmt(v: Any) -> str:
     if isinstance(v, list):
         return "-".join(map(_fmt, v))
     if isinstance(v, float):
-        return f"{v:g}"
+        short = f"{v:g}"
+        return short if float(short) == v else repr(v)
     return str(v)
+
+
+def _refuse_shared_ids(specs: list[RunSpec], vary: dict[str, list[Any]], src: str) -> None:
+    """Two runs of a sweep never share a run directory: refuse the sweep if their ids meet."""
+    seen: dict[str, RunSpec] = {}
+    for spec in specs:
+        other = seen.setdefault(spec.id, spec)
+        if other is spec:
+            continue
+        if other.label != spec.label:
+            raise SweepError(
+                "agents",
+                f"labels {other.label!r} and {spec.label!r} give the same run id {spec.id!r}; "
+                "rename one",
+                src,
+            )
+        for k, v in spec.params.items():
+            w = other.params[k]
+            if (type(v), v) != (type(w), w):
+                raise SweepError(
+                    f"vary.{k}", f"values {w!r} and {v!r} give the same run id {spec.id!r}", src
+                )
+        for k, values in vary.items():
+            texts = [_fmt(v) for v in values]
+            twice = next((t for t in texts if texts.count(t) > 1), None)
+            if twice is not None:
+                raise SweepError(f"vary.{k}", f"value {twice} appears twice", src)
+        raise SweepError("vary", f"two runs share the id {spec.id!r}", src)  # pragma: no cover
 
 
 # --- running ----------------------------------------------------------------------------------
 
 
 def run_one(spec: dict[str, Any]) -> dict[str, Any]:
-    """Run (or resume) one run in its directory; return its summary and learning curve."""
-    from mfrl.run import SAMPLES_FILE, SUMMARY_FILE, execute, load_run_config, prepare
+    """Run (or resume) one run in its directory, holding it throughout (a directory another
+    writer holds is refused); return its summary and learning curve."""
+    from mfrl.run import (
+        SAMPLES_FILE,
+        SUMMARY_FILE,
+        execute,
+        load_run_config,
+        resolve_config,
+        start_run_dir,
+    )
 
     run_dir = Path(spec["dir"])
-    check_spec(run_dir, spec["config"])
-    if not (run_dir / SUMMARY_FILE).exists():
+    lock = acquire(run_dir)
+    try:
+        check_spec(run_dir, spec["config"])
+        if (run_dir / SUMMARY_FILE).exists():
+            lock.release()
+            return read_result(run_dir)
         if (run_dir / SAMPLES_FILE).exists():  # interrupted: continue its log
             cfg = load_run_config(run_dir)
         else:
-            cfg, run_dir = prepare(from_dict(Config, spec["config"], ""), run_dir)
-        execute(cfg, run_dir, plots=False)
+            cfg = resolve_config(from_dict(Config, spec["config"], ""))
+            start_run_dir(cfg, run_dir)
+    except BaseException:
+        lock.release()
+        raise
+    park(lock)  # execute takes it over and releases it
+    execute(cfg, run_dir, plots=False)
     return read_result(run_dir)
 
 
@@ -359,17 +440,15 @@ def check_spec(run_dir: Path, config: dict[str, Any]) -> None:
                 "use another --out (or remove the directory)"
             )
         return
-    run_dir.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(config, indent=1, sort_keys=True) + "\n")
+    with writes_to(path):
+        run_dir.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(config, indent=1, sort_keys=True) + "\n")
 
 
 def read_result(run_dir: Path) -> dict[str, Any]:
-    from mfrl.run import CURVE_FILE, SUMMARY_FILE
+    from mfrl.run import CURVE_FILE, SUMMARY_FILE, read_curve
 
-    curve_path = run_dir / CURVE_FILE
-    curve = []
-    if curve_path.exists():
-        curve = [json.loads(x) for x in curve_path.read_text().splitlines() if x.strip()]
+    curve = read_curve(run_dir / CURVE_FILE)
     return {"summary": json.loads((run_dir / SUMMARY_FILE).read_text()), "curve": curve}
 
 
@@ -395,11 +474,32 @@ def run_sweep(
     run: bool = True,
 ) -> SweepResult:
     """Run every run of ``sweep`` not finished yet under ``out``; write the table and plots
-    (with ``run`` false: only the table and plots of the runs finished so far)."""
+    (with ``run`` false: only the table and plots of the runs finished so far). A running sweep
+    holds ``out`` (``sweep.lock``): a second one on the same directory is refused. Ctrl-C stops
+    it: queued runs never start, and running ones stop (starting the sweep again resumes them)."""
+    if not run:
+        with writes_to(out):
+            out.mkdir(parents=True, exist_ok=True)
+        return _sweep(sweep, out, workers, ray_address, progress, plots, run)
+    lock = acquire(out, SWEEP_LOCK)
+    try:
+        return _sweep(sweep, out, workers, ray_address, progress, plots, run)
+    finally:
+        lock.release()
+
+
+def _sweep(
+    sweep: Sweep,
+    out: Path,
+    workers: int,
+    ray_address: str | None,
+    progress: bool,
+    plots: bool,
+    run: bool,
+) -> SweepResult:
     from mfrl.run import SUMMARY_FILE
 
     t0 = time.perf_counter()
-    out.mkdir(parents=True, exist_ok=True)
     specs = sweep.runs()
     dirs = {s.id: out / RUNS_DIR / s.id for s in specs}
     done = {}
@@ -410,7 +510,13 @@ def run_sweep(
     todo = [s for s in specs if s.id not in done] if run else []
     payload = [{"id": s.id, "dir": str(dirs[s.id]), "config": s.config} for s in todo]
     failed: dict[str, str] = {}
-    bar = _Bar(len(specs), len(done), enabled=progress)
+    bar = ProgressBar(
+        f"runs ({len(done)} already done)",
+        len(specs),
+        completed=len(done),
+        enabled=progress,
+        remaining=True,
+    )
 
     def finished(run: str, result: dict[str, Any] | None, error: str | None) -> None:
         if result is not None:
@@ -418,7 +524,7 @@ def run_sweep(
             done[run] = result
         else:
             failed[run] = error or "failed"
-        bar.advance(run, error)
+        bar.update(advance=1, status=f"[red]failed {run}[/red]" if error else run)
 
     with bar:
         if ray_address is not None:
@@ -452,8 +558,10 @@ def _persist(run_dir: Path, result: dict[str, Any]) -> None:
     run directory on another machine)."""
     from mfrl.run import CURVE_FILE, SUMMARY_FILE
 
-    run_dir.mkdir(parents=True, exist_ok=True)
-    if not (run_dir / SUMMARY_FILE).exists():
+    if (run_dir / SUMMARY_FILE).exists():
+        return
+    with writes_to(run_dir):
+        run_dir.mkdir(parents=True, exist_ok=True)
         if result["curve"] and not (run_dir / CURVE_FILE).exists():
             lines = "".join(json.dumps(p) + "\n" for p in result["curve"])
             (run_dir / CURVE_FILE).write_text(lines)
@@ -464,16 +572,73 @@ Finished = Callable[[str, "dict[str, Any] | None", "str | None"], None]
 
 
 def _run_pool(payload: list[dict[str, Any]], workers: int, finished: Finished) -> None:
+    """Runs on ``workers`` processes that die with this one. If this process is interrupted
+    (Ctrl-C), runs that have not started never do, and the workers are stopped."""
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
-    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+    pool = ProcessPoolExecutor(
+        max_workers=workers,
+        mp_context=mp.get_context("spawn"),
+        initializer=worker_init,
+        initargs=(os.getpid(),),
+    )
+    try:
         futures = {pool.submit(_run_one_portably, p): p["id"] for p in payload}
         for fut in as_completed(futures):
             try:
                 finished(futures[fut], fut.result(), None)
             except Exception as e:
                 finished(futures[fut], None, _describe(e))
+    except BaseException:
+        _stop_pool(pool)
+        raise
+    pool.shutdown(wait=True)
+
+
+def worker_init(driver: int) -> None:
+    """A pool worker: Ctrl-C is the driver's to handle, and the worker dies with the driver
+    (even one killed with SIGKILL), so no orphan goes on writing a run directory."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    die_with_parent()
+    if os.getppid() != driver:  # the driver died before the worker could ask
+        os._exit(1)
+
+
+def die_with_parent() -> None:
+    """Have the kernel SIGKILL this process when its parent ends (Linux); elsewhere, a thread
+    that ends it once it has been orphaned."""
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        pr_set_pdeathsig = 1
+        if libc.prctl(pr_set_pdeathsig, int(signal.SIGKILL), 0, 0, 0) == 0:
+            return
+    import threading
+
+    parent = os.getppid()
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="die-with-parent", daemon=True).start()
+
+
+def _stop_pool(pool: Any) -> None:
+    """Cancel the runs not started and end the workers (they may hold a queued run already).
+    The executor has no public way to end its workers before Python 3.14, hence ``_processes``."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        p.terminate()
+    for p in procs:
+        p.join(timeout=10)
+        if p.is_alive():
+            p.kill()
+            p.join(timeout=10)
 
 
 class RunFailedError(Exception):
@@ -512,62 +677,22 @@ def _run_ray(payload: list[dict[str, Any]], address: str, workers: int, finished
     try:
         task = ray.remote(num_cpus=1, max_retries=0)(_run_one_portably)
         pending = {task.remote(p): p["id"] for p in payload}
-        while pending:
-            ready, _ = ray.wait(list(pending), num_returns=1)
-            for ref in ready:
-                run = pending.pop(ref)
-                try:
-                    finished(run, ray.get(ref), None)
-                except Exception as e:  # Ray wraps the task's error
-                    cause = getattr(e, "cause", None)
-                    finished(run, None, _describe(cause if cause is not None else e))
+        try:
+            while pending:
+                ready, _ = ray.wait(list(pending), num_returns=1)
+                for ref in ready:
+                    run = pending.pop(ref)
+                    try:
+                        finished(run, ray.get(ref), None)
+                    except Exception as e:  # Ray wraps the task's error
+                        cause = getattr(e, "cause", None)
+                        finished(run, None, _describe(cause if cause is not None else e))
+        except BaseException:  # Ctrl-C: queued tasks never start, running ones stop
+            for ref in pending:
+                ray.cancel(ref, force=True)
+            raise
     finally:
         ray.shutdown()
-
-
-class _Bar:
-    """A rich progress bar over the sweep's runs."""
-
-    def __init__(self, total: int, skipped: int, enabled: bool):
-        self.total, self.skipped, self.enabled = total, skipped, enabled
-        self.failed = 0
-
-    def __enter__(self) -> _Bar:
-        if self.enabled:
-            from rich.progress import (
-                BarColumn,
-                MofNCompleteColumn,
-                Progress,
-                TimeElapsedColumn,
-                TimeRemainingColumn,
-            )
-
-            self._p = Progress(
-                "[progress.description]{task.description}",
-                BarColumn(),
-                MofNCompleteColumn(),
-                TimeElapsedColumn(),
-                TimeRemainingColumn(),
-                "{task.fields[last]}",
-            )
-            self._p.__enter__()
-            self._t = self._p.add_task(
-                f"runs ({self.skipped} already done)",
-                total=self.total,
-                completed=self.skipped,
-                last="",
-            )
-        return self
-
-    def advance(self, run: str, error: str | None) -> None:
-        self.failed += error is not None
-        if self.enabled:
-            last = f"[red]failed {run}[/red]" if error else run
-            self._p.update(self._t, advance=1, last=last)
-
-    def __exit__(self, *exc) -> None:
-        if self.enabled:
-            self._p.__exit__(*exc)
 
 
 # --- the table --------------------------------------------------------------------------------

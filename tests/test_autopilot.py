@@ -31,7 +31,7 @@ from mfrl.run import prepare as prepare_run
 from mfrl.rungs.base import ACTION_NAMES
 from mfrl.rungs.mavlink import MavlinkRung, prepare
 from mfrl.runlog import read_samples
-from mfrl.scene import load_scene
+from mfrl.world.scene import load_scene
 from scenes import scene_xml
 
 pytestmark = pytest.mark.autopilot
@@ -144,7 +144,7 @@ LEARNER = """
 import sys, time
 from mfrl.config import RungConfig
 from mfrl.rungs.mavlink import MavlinkRung
-from mfrl.scene import load_scene
+from mfrl.world.scene import load_scene
 rung = MavlinkRung(load_scene(sys.argv[1]), RungConfig(connect=sys.argv[2], allow_arming=True,
     fence={fence}, connect_timeout=60, ready_timeout=240))
 rung.step(0)

@@ -98,21 +98,7 @@ class GPMFRL(Agent):
         self.top_sampled = np.zeros_like(self.initial_variance, dtype=bool)
 
     def _new_model(self, seed: int) -> VelocityModel:
-        g = self.cfg.gp
-        return VelocityModel(
-            g.length_scales,
-            g.signal_var,
-            g.noise_var,
-            optimize=g.optimize,
-            refit=g.refit,
-            restarts=g.restarts,
-            max_fit_points=g.max_fit_points,
-            length_scale_bounds=g.length_scale_bounds,
-            signal_var_bounds=g.signal_var_bounds,
-            noise_var_bounds=g.noise_var_bounds,
-            prior_mean=self.cfg.agent.prior_mean,
-            seed=seed,
-        )
+        return VelocityModel(self.cfg.gp, prior_mean=self.cfg.agent.prior_mean, seed=seed)
 
     # --- planning ----------------------------------------------------------------------------
     def _tabular(self, d: int, optimism: float | None = None) -> TabularModel:
@@ -198,7 +184,7 @@ class GPMFRL(Agent):
             below = self.ladder[self.d - 1]
             lower = self.ladder.rho(self.position, self.d, self.d - 1)
             # The lower rung's goal cell is terminal there: it has nothing to teach about acting.
-            at_goal = below.grid.cells_of(lower)[0] == below.goal_cell
+            at_goal = below.at_goal(lower)
             if not at_goal and self._variance(self.d - 1, lower, action) >= a.psi:
                 # As the thesis says: switch down and execute *this* action there, where it is
                 # cheaper (the lower rung's own policy might never try it, and the agent would

@@ -25,10 +25,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from mfrl.core import Transition
 from mfrl.gpq.config import TaskConfig, WorldConfig
 from mfrl.gpq.skill import TURN, SkillRung, beam_angles, discretise, reward_of
-from mfrl.rungs.base import Transition
-from mfrl.scene import Scene
+from mfrl.world.scene import Scene
 
 __all__ = [
     "Sim2D",

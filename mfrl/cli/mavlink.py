@@ -109,8 +109,8 @@ def sitl(
     from mfrl.mavlink.address import parse_address
     from mfrl.mavlink.protocol import load_signing_key
     from mfrl.mavlink.sitl import SitlOptions, SitlVehicle
-    from mfrl.rungs.wind import WindParams
-    from mfrl.scene import load_scene
+    from mfrl.world.scene import load_scene
+    from mfrl.world.wind import WindParams
 
     try:
         parse_address(connect)
@@ -127,7 +127,7 @@ def sitl(
             speed=wind,
             direction_deg=wind_direction,
             gust_amplitude=gusts,
-            gust_rate=0.05 if gusts > 0 else 0.0,
+            gust_rate=WindParams.gust_rate if gusts > 0 else 0.0,
             turbulence=turbulence,
             altitude=sc.altitude,
         )
@@ -200,7 +200,6 @@ def fly(
 
     Without --allow-real-vehicle this is a dry run unless the vehicle is on loopback.
     """
-    from mfrl.cli import _Progress
     from mfrl.config import load_config
     from mfrl.ladder import resolve_rungs
     from mfrl.mavlink.client import client_options, release, shared_client
@@ -208,9 +207,10 @@ def fly(
     from mfrl.mavlink.failsafes import set_failsafes as write_failsafes
     from mfrl.mavlink.preflight import FAIL, format_checklist, preflight
     from mfrl.mavlink.settings import flight_settings, with_connect
+    from mfrl.progress import LearningProgress
     from mfrl.run import execute, prepare
     from mfrl.rungs.mavlink import prepare as prepare_link
-    from mfrl.scene import load_scene
+    from mfrl.world.scene import load_scene
 
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(message)s", stream=sys.stderr)
     cfg = load_config(config_path, scene=scene, ladder=ladder, seed=seed)
@@ -254,8 +254,8 @@ def fly(
             )
         cfg, run_dir = prepare(cfg, out)
         click.echo(f"run directory: {run_dir}")
-        with _Progress(cfg, quiet) as update:
-            summary = execute(cfg, run_dir, progress=update)
+        with LearningProgress(cfg.max_samples, cfg.ladder, enabled=not quiet) as bar:
+            summary = execute(cfg, run_dir, progress=bar.on_sample)
     finally:
         release(client)
     ev, sim = summary["eval"], summary.get("eval_simulated")

@@ -58,7 +58,7 @@ class RungConfig:
     fence: list[float] | Literal["auto"] = "auto"  # [xmin, ymin, xmax, ymax], scene m; auto: arena
     fence_alt: list[float] | Literal["auto"] = "auto"  # [min, max] m; auto: [alt / 2, alt + 1]
     max_speed: float = 1.0  # m/s; no setpoint moves faster
-    link_loss_timeout: float = 3.0  # s without a vehicle heartbeat: link lost
+    link_loss_timeout: float = 3.0  # s without a message from the vehicle: link lost
     link_loss_action: Literal["land", "hold"] = "land"  # commanded when the link returns
     link_return_timeout: float = 60.0  # s to wait for the link to return after a loss
     connect_timeout: float = 60.0  # s for the first heartbeat (a booting autopilot, with progress)

@@ -160,15 +160,19 @@ def test_killed_learner_leaves_the_vehicle_to_its_failsafe_which_lands_it(name, 
     _need(name)
     scene_path = _scene(tmp_path)
     scene = load_scene(scene_path)
-    with autopilot(name, tmp_path / name) as sitl:
+    recs = recommended("PX4" if name == "px4" else "ArduPilot")
+    # ArduPilot boots with them too, so the test stands where parameters cannot be written yet
+    boot = {"params": {r.name: r.value for r in recs}} if name == "ardupilot" else {}
+    with autopilot(name, tmp_path / name, **boot) as sitl:
         # mfrl fly --set-failsafes: the recommended link-loss settings, read back
         settings = flight_settings(_rung_config(sitl.connect, allow_arming=True), scene, (-2, -2))
         client = VehicleClient(settings.address, client_options(settings))
         try:
             prepare(client, settings.connect_timeout, settings.ready_timeout, print)
-            print("\n" + "\n".join(set_failsafes(client)))
-            for rec in recommended(client.autopilot.name):
-                assert client.get_param(rec.name) == rec.value
+            if hasattr(client, "set_param"):
+                print("\n" + "\n".join(set_failsafes(client)))
+                for rec in recs:
+                    assert client.get_param(rec.name) == rec.value
         finally:
             client.close()
         script = LEARNER.format(fence=FENCE)

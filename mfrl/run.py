@@ -41,6 +41,8 @@ SAMPLES_FILE = "samples.jsonl"
 SUMMARY_FILE = "summary.json"
 CURVE_FILE = "curve.jsonl"
 LOG_CONFIG_FILE = "log_config.json"
+#: A confirmation flight on a vehicle stops after this many times the shortest path's moves.
+VEHICLE_STEPS = 2
 #: A learning-curve point counts as a success at this evaluation success rate.
 SUCCESS_RATE = 0.95
 
@@ -167,14 +169,21 @@ def _execute(
 def evaluate_in(
     cfg: Config, scene, index: int, policy: Any, episodes: int, seed: int, policy_grid: Any
 ) -> EvalResult:
-    """Roll ``policy`` out ``episodes`` times in a fresh instance of ladder rung ``index``."""
+    """Roll ``policy`` out ``episodes`` times in a fresh instance of ladder rung ``index``; on a
+    vehicle each flight stops after :data:`VEHICLE_STEPS` times the shortest path's moves (a
+    policy that loops would otherwise fly ``max_episode_steps`` moves, many minutes)."""
     rung = make_rung(cfg.ladder[index], scene, cfg.rungs[index], seed, index)
+    steps = cfg.max_episode_steps
+    if cfg.ladder[index] in VEHICLE_RUNGS:
+        g = rung.grid
+        shortest = g.shortest_path_steps(g.cell_of(scene.start), g.cell_of(scene.goal))
+        steps = min(steps, VEHICLE_STEPS * shortest) if shortest else steps
     try:
         return rollout(
             rung,
             policy,
             episodes,
-            cfg.max_episode_steps,
+            steps,
             cfg.agent.gamma,
             seed,
             policy_grid=policy_grid,

@@ -67,10 +67,11 @@ EARTH_RADIUS = 6_378_137.0
 #: Seconds after boot until the EKF reports a position (``SitlOptions.boot_time`` = 0).
 EKF_READY_AFTER = 2.0
 #: Cold start as the real SITLs were measured (docs/flying.md), simulated s after boot until
-#: the estimator has a position and pre-arm checks pass: ArduPilot Copter SITL waits for its GPS
-#: origin; PX4 SIH arms and accepts a take-off earlier (:data:`PX4_ARMABLE_AFTER` of it) but
-#: does not climb before it.
-BOOT_TIME = {"ardupilot": 30.0, "px4": 20.0}
+#: the estimator has a position and pre-arm checks pass: ArduPilot Copter SITL waits 40-45 s
+#: for its GPS origin (no LOCAL_POSITION_NED until then); PX4 SIH reported a position within a
+#: second and could arm a few seconds after start. Our PX4 arms after
+#: :data:`PX4_ARMABLE_AFTER` of it, and a take-off before it does not climb.
+BOOT_TIME = {"ardupilot": 45.0, "px4": 8.0}
 PX4_ARMABLE_AFTER = 0.25
 #: Hover wander holding a position (m, about two standard deviations; correlation time s).
 WANDER = {"ardupilot": 0.05, "px4": 0.3}

@@ -15,6 +15,7 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -193,7 +194,10 @@ def test_killed_learner_leaves_the_vehicle_to_its_failsafe_which_lands_it(name, 
             os.kill(learner.pid, signal.SIGKILL)  # no landing by mfrl: only the autopilot acts
             learner.wait(timeout=10)
             killed = time.monotonic()
-            watcher = VehicleClient(settings.address, client_options(settings))
+            # another system id: our heartbeats (255, SYSID_MYGCS) would stop the GCS failsafe
+            watcher = VehicleClient(
+                settings.address, replace(client_options(settings), gcs_system=254)
+            )
             try:
                 assert watcher.wait(lambda: watcher.heartbeat is not None, 30, check_link=False)
                 assert watcher.armed, "the vehicle should still be flying when mfrl dies"

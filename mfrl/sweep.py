@@ -117,12 +117,17 @@ def load_sweep(path: str | Path) -> Sweep:
         raise SweepError("config", "must be a table of run-config keys", src)
     for k, v in flatten(config).items():
         set_dotted(base, k, v)
-    _check(base, "config", src)
     # A relative scene path, in the base config or varied, is relative to the sweep file.
     if "scene" in base:
         base["scene"] = _scene_path(base["scene"], path)
+    # The shared part is checked as the first listed agent would run it (a budget may suit a
+    # tabular learner and not a GP one); every run is checked with its own agent below.
+    probe = copy.deepcopy(base)
+    if first := _first_agent_name(raw.get("agents", ["gp-mfrl"])):
+        set_dotted(probe, "agent.name", first)
+    _check(probe, "config", src)
     agents = _agents(raw.get("agents", ["gp-mfrl"]), base, src)
-    vary = _vary(raw.get("vary", {}), base, src)
+    vary = _vary(raw.get("vary", {}), probe, src)
     if "scene" in vary:
         vary["scene"] = [_scene_path(v, path) for v in vary["scene"]]
     seeds = _seeds(raw.get("seeds", 1), src)
@@ -171,6 +176,13 @@ def _check(data: dict[str, Any], where: str, src: str) -> Config:
     except ConfigError as e:
         key = where if where.startswith("run ") else _join(where, e.key)
         raise SweepError(key, str(e), src) from None
+
+
+def _first_agent_name(value: Any) -> str | None:
+    """The name of the first entry of a sweep's ``agents`` list, if it has a plain one."""
+    item = value[0] if isinstance(value, list) and value else None
+    name = item.get("name") if isinstance(item, dict) else item
+    return name if isinstance(name, str) else None
 
 
 def _join(where: str, key: str) -> str:

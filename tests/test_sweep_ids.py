@@ -105,3 +105,14 @@ def test_every_run_is_resolved_against_its_scene_before_any_run(tmp_path):
         load_sweep(path)
     assert e.value.key == "run gp-mfrl__rungs.0.cell_size=0.01__s0"
     assert "250,000 cells" in str(e.value)
+
+
+def test_a_budget_past_the_gp_cap_is_fine_for_a_tabular_sweep(tmp_path):
+    """The shared [config] is checked as the listed agent runs it, not as the default GP one."""
+    from mfrl.sweep import load_sweep
+
+    (tmp_path / "s.toml").write_text(
+        'agents = ["qlearning"]\n[config]\nladder = ["grid", "grid"]\nmax_samples = 1000000\n'
+    )
+    sweep = load_sweep(tmp_path / "s.toml")
+    assert [label for label, _ in sweep.agents] == ["qlearning"]

@@ -146,10 +146,11 @@ def test_sigkill_of_the_driver_kills_its_workers_and_a_restart_loses_and_repeats
 
 @pytest.mark.timeout(600)
 def test_ctrl_c_cancels_queued_runs_and_stops_the_workers(tmp_path):
-    path, out = sweep_file(tmp_path, seeds=6, budget=10_000_000), tmp_path / "out"
+    path, out = sweep_file(tmp_path, seeds=6, budget=1_000_000), tmp_path / "out"
     driver = start_sweep(path, out)
     try:
-        wait_until(lambda: started(out, 2, 20), "two runs under way")
+        wait_until(lambda: started(out, 2, 20) or driver.poll() is not None, "two runs under way")
+        assert driver.poll() is None, driver.communicate()[1]
         workers = children(driver.pid)
         os.killpg(driver.pid, signal.SIGINT)  # what a terminal's Ctrl-C sends
         _, stderr = driver.communicate(timeout=120)

@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from mfrl.config import Config, from_dict, read_toml
+from mfrl.config import AGENTS, Config, from_dict, read_toml
 from mfrl.errors import ConfigError, MfrlError
 from mfrl.progress import ProgressBar
 from mfrl.rundir_lock import SWEEP_LOCK, acquire, park
@@ -182,7 +182,7 @@ def _first_agent_name(value: Any) -> str | None:
     """The name of the first entry of a sweep's ``agents`` list, if it has a plain one."""
     item = value[0] if isinstance(value, list) and value else None
     name = item.get("name") if isinstance(item, dict) else item
-    return name if isinstance(name, str) else None
+    return name if name in AGENTS else None  # an unknown one is reported as agents[0]
 
 
 def _join(where: str, key: str) -> str:

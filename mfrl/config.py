@@ -95,7 +95,8 @@ class AgentConfig:
     # wrong, confident model; docs/config.md).
     explore: float = 0.0
     # R-max learners (rmax, rmax-mfrl; Cutler, Walsh & How):
-    m: int = 5  # samples of a state-action before it is known (KWIK threshold)
+    m: int | list[int] = 5  # samples of a state-action before it is known (KWIK threshold);
+    # a list: one per rung, bottom first (m = 1 is KWIK-correct on a deterministic rung)
     m_known: int = 40  # rmax-mfrl: move up after this many consecutive steps on known pairs
     vmax: float | Literal["auto"] = "auto"  # value of an unknown pair; auto: the goal reward
     # Q-learning:
@@ -129,6 +130,14 @@ class EvalConfig:
     curve_every: int = 0  # learning curve: evaluate every this many top-rung samples (0: off)
     curve_episodes: int = 10  # greedy roll-outs per learning-curve point
     curve_max_steps: int = 0  # step limit of a learning-curve roll-out; 0: max_episode_steps
+    # The evaluation protocol (docs/config.md): "every" is the curve_every schedule above;
+    # "protocol" measures at 0, every top-rung sample up to curve_dense, then curve_per_decade
+    # points per decade, protocol_episodes roll-outs each from seeds drawn for the run.
+    curve: Literal["every", "protocol"] = "every"
+    curve_dense: int = 50
+    curve_per_decade: int = 10
+    protocol_episodes: int = 20
+    epsilon: float = 1.0  # M2: evaluated return within this of the optimal return
 
 
 @dataclass
@@ -202,6 +211,7 @@ def validate(cfg: Config) -> None:
         else:
             check_range(key, getattr(tables[table], name), allowed)
     a, g = cfg.agent, cfg.gp
+    _validate_m(cfg)
     if a.name in GP_AGENTS and a.history > cfg.max_samples:
         raise ConfigError(
             "agent.history",
@@ -230,6 +240,27 @@ def validate(cfg: Config) -> None:
         _validate_mavlink(f"rungs[{i}]", r)
 
 
+def _validate_m(cfg: Config) -> None:
+    """``agent.m``: one integer for every rung, or a list with one per rung."""
+    m_range = Range(1, MAX_M, integer=True)
+    m = cfg.agent.m
+    if not isinstance(m, list):
+        check_range("agent.m", m, m_range)
+        return
+    if len(m) != len(cfg.ladder):
+        raise ConfigError(
+            "agent.m", f"a list needs one value per rung ({len(cfg.ladder)}), got {len(m)}"
+        )
+    for i, v in enumerate(m):
+        check_range(f"agent.m[{i}]", v, m_range)
+
+
+def m_per_rung(cfg: Config) -> list[int]:
+    """R-max's KWIK threshold of every rung, bottom first."""
+    m = cfg.agent.m
+    return list(m) if isinstance(m, list) else [m] * len(cfg.ladder)
+
+
 @dataclass(frozen=True)
 class Range:
     """The allowed values of a number: ``low`` to ``high``, each end open or closed; an
@@ -255,7 +286,7 @@ class Range:
     def __str__(self) -> str:
         if self.integer:
             return f"{int(self.low)}..{int(self.high)}"
-        left, right = "([" [not self.low_open], ")]"[not self.high_open]
+        left, right = "(["[not self.low_open], ")]"[not self.high_open]
         return f"{left}{self.low:g}, {self.high:g}{right}"
 
     def describe(self) -> str:
@@ -334,7 +365,6 @@ RANGES: dict[str, Range] = {
     "agent.beta": _NONNEG,
     "agent.optimism": _NONNEG,
     "agent.explore": _NONNEG,
-    "agent.m": Range(1, MAX_M, integer=True),
     "agent.m_known": _SAMPLES,
     "agent.vmax": Range(-BIG, BIG, auto=True),
     "agent.epsilon": Range(0, 1),
@@ -349,6 +379,10 @@ RANGES: dict[str, Range] = {
     "eval.curve_every": _COUNT,
     "eval.curve_episodes": _EPISODES,
     "eval.curve_max_steps": _COUNT,
+    "eval.curve_dense": _COUNT,
+    "eval.curve_per_decade": Range(1, 1000, integer=True),
+    "eval.protocol_episodes": _EPISODES,
+    "eval.epsilon": Range(0, BIG),
     "rungs.level": Range(0, MAX_LEVEL, integer=True, auto=True),
     "rungs.cell_size": Range(MIN_CELL, MAX_LENGTH, auto=True),
     "rungs.dt": Range(0, MAX_DT, low_open=True, auto=True),

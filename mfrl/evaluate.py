@@ -1,68 +1,8 @@
-"""Evaluation: roll a greedy policy out in a rung, apart from learning (never logged as samples)."""
+"""Roll-outs of a policy in a rung; kept as an import path, the code lives in
+:mod:`mfrl.evaluation.rollouts`."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from mfrl.evaluation.rollouts import EvalResult, rollout
 
-import numpy as np
-
-from mfrl.rungs.base import Rung
-
-
-@dataclass(frozen=True)
-class EvalResult:
-    episodes: int
-    success_rate: float
-    path_ratio: float | None  # mean steps to the goal over the shortest-path steps
-    mean_steps: float | None
-    shortest_steps: int | None
-    mean_return: float
-    mean_discounted_return: float
-    route: tuple[tuple[float, float], ...] = field(default=(), repr=False)  # episode 1's positions
-
-    def to_dict(self) -> dict:
-        """The figures (``summary.json``'s ``eval``), without the route."""
-        return {k: v for k, v in self.__dict__.items() if k != "route"}
-
-
-def rollout(
-    rung: Rung, policy: np.ndarray, episodes: int, max_steps: int, gamma: float, seed: int
-) -> EvalResult:
-    """Run ``policy`` (an action per cell of ``rung.grid``) from the start, ``episodes`` times."""
-    grid = rung.grid
-    start, goal = grid.cell_of(rung.scene.start), grid.cell_of(rung.scene.goal)
-    shortest = grid.shortest_path_steps(start, goal)
-    steps_to_goal, returns, disc = [], [], []
-    route: list[tuple[float, float]] = []
-    for ep in range(episodes):
-        pos = rung.reset(seed=seed + ep)
-        if ep == 0:
-            route.append((float(pos[0]), float(pos[1])))
-        total, discounted = 0.0, 0.0
-        for t in range(max_steps):
-            tr = rung.step(int(policy[grid.cells_of(pos)[0]]))
-            total += tr.reward
-            discounted += gamma**t * tr.reward
-            pos = tr.next_state
-            if ep == 0:
-                route.append((float(pos[0]), float(pos[1])))
-            if rung.at_goal(pos):
-                steps_to_goal.append(t + 1)
-                break
-            if tr.done:
-                break
-        returns.append(total)
-        disc.append(discounted)
-    successes = len(steps_to_goal)
-    mean_steps = float(np.mean(steps_to_goal)) if successes else None
-    ratio = mean_steps / shortest if (mean_steps is not None and shortest) else None
-    return EvalResult(
-        episodes=episodes,
-        success_rate=successes / episodes,
-        path_ratio=ratio,
-        mean_steps=mean_steps,
-        shortest_steps=shortest,
-        mean_return=float(np.mean(returns)),
-        mean_discounted_return=float(np.mean(disc)),
-        route=tuple(route),
-    )
+__all__ = ["EvalResult", "rollout"]

@@ -48,10 +48,13 @@ def value_iteration(
     tol: float = 1e-3,
     max_sweeps: int = 10_000,
     V0: np.ndarray | None = None,
+    priority: np.ndarray | None = None,
 ) -> Plan:
     """Iterate the Bellman optimality operator until ``max |V_k+1 - V_k| <= tol``.
 
-    ``V0`` warm-starts the iteration (for example with the last plan's values).
+    ``V0`` warm-starts the iteration (for example with the last plan's values). ``priority``
+    (S, A) breaks ties: among actions within ``tol`` of the best, the policy takes the one of
+    highest priority (without it, the first).
     """
     if not 0.0 <= gamma < 1.0:
         raise ValueError(f"discount gamma must be in [0, 1), got {gamma}")
@@ -78,4 +81,13 @@ def value_iteration(
             break
     Q = expected_r + (gP @ V).reshape(S, A)
     Q[~live] = 0.0
-    return Plan(V=V, Q=Q, policy=Q.argmax(axis=1), sweeps=sweeps, residual=residual)
+    return Plan(V=V, Q=Q, policy=greedy(Q, tol, priority), sweeps=sweeps, residual=residual)
+
+
+def greedy(Q: np.ndarray, tol: float = 0.0, priority: np.ndarray | None = None) -> np.ndarray:
+    """The greedy action of every state; ties (within ``tol`` of the best) go to the action of
+    highest ``priority`` (S, A), or to the first without one."""
+    if priority is None:
+        return Q.argmax(axis=1)
+    ties = Q.max(axis=1, keepdims=True) - tol <= Q
+    return np.where(ties, priority, -np.inf).argmax(axis=1)

@@ -20,10 +20,21 @@ from mfrl import __version__
 from mfrl.agents import Agent, make_agent
 from mfrl.config import Config, load_config
 from mfrl.errors import MfrlError
-from mfrl.evaluate import rollout
+from mfrl.evaluation.curve import (
+    SUCCESS_RATE,
+    Curve,
+    curve_on,
+    evaluated_policy,
+    final_limit,
+    final_seeds,
+    greedy_policy,
+    is_protocol,
+    read_curve,
+)
+from mfrl.evaluation.metrics import run_metrics
+from mfrl.evaluation.rollouts import rollout
 from mfrl.ladder import Ladder, make_rung, resolve_rungs
 from mfrl.rundir_lock import acquire, claim, park
-from mfrl.rungs.base import Rung
 from mfrl.runlog import (
     RunLog,
     check_log_record,
@@ -41,8 +52,8 @@ SAMPLES_FILE = "samples.jsonl"
 SUMMARY_FILE = "summary.json"
 CURVE_FILE = "curve.jsonl"
 LOG_CONFIG_FILE = "log_config.json"
-#: A learning-curve point counts as a success at this evaluation success rate.
-SUCCESS_RATE = 0.95
+#: Re-exported: the learning curve lives in mfrl.evaluation.curve.
+__all__ = ["SUCCESS_RATE", "Curve", "execute", "greedy_policy", "prepare", "read_curve"]
 
 Progress = Callable[[Agent], None]
 #: Called while a log is replayed: (samples replayed, samples in the log).
@@ -131,7 +142,7 @@ def _execute(
         repair_log(log_path)
     replayed = replay(agent, log_path, replay_progress)
     top = len(cfg.ladder) - 1
-    curve = Curve(cfg, scene, run_dir / CURVE_FILE) if cfg.eval.curve_every else None
+    curve = Curve(cfg, scene, run_dir / CURVE_FILE) if curve_on(cfg) else None
     try:
         with RunLog(log_path) as log:
             if curve:
@@ -147,21 +158,36 @@ def _execute(
             curve.close()
     learn_s = time.perf_counter() - t0 - (curve.seconds if curve else 0.0)
     policy = agent.policy()
+    scored, start_value = evaluated_policy(cfg, agent) if is_protocol(cfg) else (policy, None)
     eval_rung = make_rung(cfg.ladder[top], scene, cfg.rungs[top], cfg.eval.seed, top)
     try:
         result = rollout(
             eval_rung,
-            policy,
+            scored,
             cfg.eval.episodes,
-            cfg.max_episode_steps,
+            final_limit(cfg),
             cfg.agent.gamma,
             cfg.eval.seed,
+            final_seeds(cfg),
+        )
+        summary = build_summary(cfg, agent, result.to_dict(), learn_s, replayed)
+        if curve:
+            summary["curve"] = curve.finish(agent, result.to_dict(), start_value)
+        summary["metrics"] = run_metrics(
+            rung=eval_rung,
+            gamma=cfg.agent.gamma,
+            epsilon=cfg.eval.epsilon,
+            log=log_path,
+            top=top,
+            samples_per_rung=agent.samples_per_rung,
+            cost=summary["cost"],
+            converged=agent.converged,
+            final_success=result.success_rate,
+            points=curve.points if curve else None,
+            schedule=curve.schedule.kind if curve else None,
         )
     finally:
         eval_rung.close()
-    summary = build_summary(cfg, agent, result.to_dict(), learn_s, replayed)
-    if curve:
-        summary["curve"] = curve.finish(agent, result.to_dict())
     summary["wall_s"] = round(time.perf_counter() - t0, 3)
     write_summary(run_dir, summary)
     if plots:
@@ -232,114 +258,4 @@ def build_summary(
         "wall_s": None,
         **agent.summary(),
         "eval": evaluation,
-    }
-
-
-class Curve:
-    """The learning curve: every ``eval.curve_every`` top-rung samples, the greedy policy is rolled
-    out ``eval.curve_episodes`` times in its own instance of the top rung (never a learning sample;
-    the agent's plans are put back afterwards, so evaluating does not change what it learns).
-    Points are appended to ``curve.jsonl``; a resumed run continues after its last point."""
-
-    def __init__(self, cfg: Config, scene, path: Path):
-        self.cfg = cfg
-        self.path = path
-        self.every = cfg.eval.curve_every
-        self.points = read_curve(path)
-        if any(p.get("final") for p in self.points) or _torn(path):  # evaluated again; killed
-            self.points = [p for p in self.points if not p.get("final")]
-            with writes_to(path):
-                path.write_text("".join(json.dumps(p) + "\n" for p in self.points))
-        last = self.points[-1]["top_samples"] if self.points else 0
-        self.next = (last // self.every + 1) * self.every
-        self.seconds = 0.0  # spent evaluating (not learning)
-        top = len(cfg.ladder) - 1
-        self.seed = cfg.eval.seed + 1
-        self.rung: Rung | None = make_rung(cfg.ladder[top], scene, cfg.rungs[top], self.seed, top)
-
-    def maybe_record(self, agent: Agent) -> None:
-        n = agent.samples_per_rung[agent.top]
-        if n < self.next:
-            return
-        self.next = (n // self.every + 1) * self.every
-        assert self.rung is not None
-        t0 = time.perf_counter()
-        result = rollout(
-            self.rung,
-            greedy_policy(agent),
-            self.cfg.eval.curve_episodes,
-            self.cfg.eval.curve_max_steps or self.cfg.max_episode_steps,
-            self.cfg.agent.gamma,
-            self.seed,
-        )
-        self._write(_point(agent, result.to_dict()))
-        self.seconds += time.perf_counter() - t0
-
-    def _write(self, point: dict[str, Any]) -> None:
-        self.points.append(point)
-        with writes_to(self.path), open(self.path, "a", encoding="utf-8") as fh:
-            fh.write(json.dumps(point) + "\n")
-
-    def finish(self, agent: Agent, evaluation: dict[str, Any]) -> dict[str, Any]:
-        """Add the final evaluation as the last point; the figures summary.json reports."""
-        self._write({**_point(agent, evaluation), "final": True})
-        hit = next((p for p in self.points if p["success_rate"] >= SUCCESS_RATE), None)
-        return {
-            "every": self.every,
-            "eval_s": round(self.seconds, 3),
-            "episodes": self.cfg.eval.curve_episodes,
-            "points": len(self.points),
-            "success_rate_threshold": SUCCESS_RATE,
-            "top_samples_to_success": None if hit is None else hit["top_samples"],
-            "total_samples_to_success": None if hit is None else hit["total_samples"],
-        }
-
-    def close(self) -> None:
-        """Release the evaluation rung (idempotent)."""
-        if self.rung is not None:
-            self.rung.close()
-            self.rung = None
-
-
-def read_curve(path: Path) -> list[dict[str, Any]]:
-    """The points of ``curve.jsonl`` (a torn last line, from a killed run, is skipped)."""
-    lines = path.read_text().splitlines(keepends=True) if path.exists() else []
-    if lines and _torn(path):
-        lines = lines[:-1]
-    return [json.loads(x) for x in lines if x.strip()]
-
-
-def _torn(path: Path) -> bool:
-    """Whether the last line of ``path`` was cut short (no newline, or not JSON)."""
-    if not path.exists():
-        return False
-    lines = path.read_text().splitlines(keepends=True)
-    if not lines:
-        return False
-    try:
-        json.loads(lines[-1])
-    except ValueError:
-        return True
-    return not lines[-1].endswith("\n")
-
-
-def greedy_policy(agent: Agent) -> Any:
-    """The agent's greedy top-rung policy, leaving its cached plans as they were."""
-    plans = getattr(agent, "plans", None)
-    saved = list(plans) if isinstance(plans, list) else None
-    policy = agent.policy().copy()
-    if saved is not None:
-        agent.plans = saved  # type: ignore[attr-defined]
-    return policy
-
-
-def _point(agent: Agent, evaluation: dict[str, Any]) -> dict[str, Any]:
-    return {
-        "top_samples": agent.samples_per_rung[agent.top],
-        "total_samples": agent.n_samples,
-        "samples_per_rung": list(agent.samples_per_rung),
-        "success_rate": evaluation["success_rate"],
-        "mean_return": evaluation["mean_return"],
-        "mean_discounted_return": evaluation["mean_discounted_return"],
-        "episodes": evaluation["episodes"],
     }

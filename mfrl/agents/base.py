@@ -9,6 +9,7 @@ top rung's grid). Live samples and samples replayed from a run log go through th
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from typing import Any, ClassVar
 
 import numpy as np
@@ -16,6 +17,9 @@ import numpy as np
 from mfrl.config import Config, RungConfig
 from mfrl.ladder import Ladder
 from mfrl.runlog import Sample
+
+#: Seed stream of the tie-breaking order (:meth:`Agent.tie_priority`).
+TIE_STREAM = 0x71E
 
 
 class Agent(ABC):
@@ -38,6 +42,9 @@ class Agent(ABC):
         self.from_start = True
         #: What :meth:`choose` wants logged with the sample it chose (the sample's ``info``).
         self.note: dict[str, Any] = {}
+        #: Called when the agent is about to enter the top rung (the evaluation protocol measures
+        #: what the lower rungs taught there); None: nothing.
+        self.entering_top: Callable[[], None] | None = None
         self.ladder[self.d].reset()
 
     # --- what a learner supplies -----------------------------------------------------------
@@ -67,6 +74,28 @@ class Agent(ABC):
         """Learner-specific figures for summary.json."""
         return {}
 
+    def exploitation(self) -> tuple[np.ndarray, float | None]:
+        """The policy the evaluation protocol scores (what the learner would fly if it stopped
+        learning now) and its own value of the top rung's start; cached plans are left as they
+        were. By default the greedy policy, with no value."""
+        plans = getattr(self, "plans", None)
+        saved = list(plans) if isinstance(plans, list) else None
+        policy = self.policy().copy()
+        if saved is not None:
+            self.plans = saved
+        return policy, None
+
+    def tie_priority(self, d: int) -> np.ndarray:
+        """Rung ``d``'s tie-breaking order (cells x actions): among equally valued actions the
+        planner takes the one of highest priority. Drawn once from the run's seed, so a seed
+        changes the run even where the rungs' noise never moves the vehicle to another cell."""
+        cache = self.__dict__.setdefault("_tie_priority", {})
+        if d not in cache:
+            rung = self.ladder[d]
+            rng = np.random.default_rng([self.cfg.seed, TIE_STREAM, d])
+            cache[d] = rng.random((rung.grid.n_cells, rung.n_actions))
+        return cache[d]
+
     # --- shared ----------------------------------------------------------------------------
     @property
     def n_samples(self) -> int:
@@ -82,6 +111,8 @@ class Agent(ABC):
 
     def switch(self, to: int, reason: str) -> None:
         """Move to rung ``to``, carrying the state across with rho."""
+        if to == self.top and self.entering_top is not None:
+            self.entering_top()
         event = {"sample": self.n_samples, "from": self.d, "to": to, "reason": reason}
         self.switches.append(event)
         rung = self.ladder[to]

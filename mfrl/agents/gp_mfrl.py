@@ -127,6 +127,7 @@ class GPMFRL(Agent):
                 self.cfg.agent.gamma,
                 self.cfg.agent.vi_tol,
                 V0=None if prev is None else prev.V,
+                priority=self.tie_priority(d),
             )
             self.explore_plans[d] = None
         return self.plans[d]  # type: ignore[return-value]
@@ -135,10 +136,10 @@ class GPMFRL(Agent):
         cell = self.ladder[d].grid.cells_of(position)[0]
         return int(self._greedy_policy(d)[cell])
 
-    def _greedy_policy(self, d: int) -> np.ndarray:
+    def _greedy_policy(self, d: int, plan: Plan | None = None) -> np.ndarray:
         """Rung ``d``'s plan's policy; in the top rung with ``verified_path``, among actions within
         half a step's cost of the best, the best one already sampled there."""
-        plan = self.plan(d)
+        plan = self.plan(d) if plan is None else plan
         if d != self.top or not self.cfg.agent.verified_path:
             return plan.policy
         tol = 0.5 * abs(self.ladder[d].scene.rewards.step)
@@ -165,7 +166,10 @@ class GPMFRL(Agent):
         self.plan(d)
         if self.explore_plans[d] is None:
             self.explore_plans[d] = value_iteration(
-                self._tabular(d, optimism=a.optimism + a.explore), a.gamma, a.vi_tol
+                self._tabular(d, optimism=a.optimism + a.explore),
+                a.gamma,
+                a.vi_tol,
+                priority=self.tie_priority(d),
             )
         self.note["exploring"] = self.exploring_left
         cell = self.ladder[d].grid.cells_of(position)[0]
@@ -174,6 +178,22 @@ class GPMFRL(Agent):
     def policy(self) -> np.ndarray:
         self.plan(self.top, fresh=True)
         return self._greedy_policy(self.top)
+
+    def exploitation(self) -> tuple[np.ndarray, float | None]:
+        """The mean model's greedy plan of the top rung (no optimism or fidelity bonus), and its
+        value of the start; the cached plans are left alone."""
+        a, d, rung = self.cfg.agent, self.top, self.ladder.top
+        view = self.views[d]
+        view.sync()
+        prev = self.plans[d]
+        plan = value_iteration(
+            view.tabular(rung.scene.rewards, rung.goal_cell),
+            a.gamma,
+            a.vi_tol,
+            V0=None if prev is None else prev.V,
+            priority=self.tie_priority(d),
+        )
+        return self._greedy_policy(d, plan).copy(), float(plan.V[rung.start_cell])
 
     # --- Algorithm 3 -------------------------------------------------------------------------
     def choose(self) -> tuple[int, float]:

@@ -13,6 +13,7 @@ import numpy as np
 from mfrl.agents.base import Agent
 from mfrl.config import Config, RungConfig
 from mfrl.ladder import Ladder
+from mfrl.planning import greedy
 from mfrl.runlog import Sample
 
 
@@ -48,6 +49,11 @@ class QLearning(Agent):
 
     def policy(self) -> np.ndarray:
         return self.Q.argmax(axis=1)
+
+    def exploitation(self) -> tuple[np.ndarray, float | None]:
+        """The greedy policy of the action values (ties by the run's order) and V(start)."""
+        policy = greedy(self.Q, 0.0, self.tie_priority(self.top))
+        return policy, float(self.Q[self.ladder.top.start_cell].max())
 
     def summary(self) -> dict:
         return {"start_value": float(self.Q[self.ladder.top.start_cell].max())}

@@ -31,7 +31,7 @@ import numpy as np
 
 from mfrl.agents.base import Agent
 from mfrl.agents.tabular import KnownCounts, cell_map, transfer_successors
-from mfrl.config import Config, RungConfig
+from mfrl.config import Config, RungConfig, m_per_rung
 from mfrl.ladder import Ladder
 from mfrl.planning import Plan, TabularModel, value_iteration
 from mfrl.runlog import Sample
@@ -47,7 +47,8 @@ class RMaxMFRL(Agent):
         super().__init__(cfg, ladder, rung_cfgs)
         a = cfg.agent
         A = ladder[0].n_actions
-        self.counts = [KnownCounts(r.grid, A, a.m) for r in ladder]
+        self.m = m_per_rung(cfg)
+        self.counts = [KnownCounts(r.grid, A, m) for r, m in zip(ladder, self.m, strict=True)]
         #: maps[d][j]: cell of rung j holding each cell of rung d
         self.maps = [[cell_map(rd.grid, rj.grid) for rj in ladder] for rd in ladder]
         self.vmax = float(ladder.top.scene.rewards.goal if a.vmax == "auto" else a.vmax)
@@ -66,13 +67,22 @@ class RMaxMFRL(Agent):
         """Whether rung ``d`` plans pair ``(s, a)`` from data (known in ``d`` or a higher rung)."""
         return any(self.counts[j].known[self.maps[d][j][s], a] for j in range(d, len(self.ladder)))
 
-    def tabular(self, d: int) -> TabularModel:
-        """Rung ``d``'s planning model: each pair from the highest rung that knows it."""
+    def tabular(self, d: int, *, exploit: bool = False) -> TabularModel:
+        """Rung ``d``'s planning model: each pair from the highest rung that knows it.
+
+        A pair no rung knows is optimistic (``vmax``, then the absorbing goal); with ``exploit``
+        it is pessimistic instead (a blocked move: the vehicle stays, with the collision reward)
+        and no fidelity bonus is added: the exploitation model the evaluation protocol scores."""
         L, grid = len(self.ladder), self.ladder[d].grid
-        S, A, m = grid.n_cells, self.ladder[d].n_actions, self.cfg.agent.m
+        S, A, W = grid.n_cells, self.ladder[d].n_actions, max(self.m)
         goal = self.ladder[d].goal_cell
-        succ = np.full((S, A, m), goal, dtype=np.int64)
-        reward = np.full((S, A, m), self.vmax)  # unknown: vmax at once, then the absorbing goal
+        succ = np.full((S, A, W), goal, dtype=np.int64)
+        reward = np.full((S, A, W), self.vmax)  # unknown: vmax at once, then the absorbing goal
+        if exploit:
+            succ[:] = np.arange(S)[:, None, None]
+            reward[:] = self.ladder[d].scene.rewards.collision
+        prob = np.zeros((S, A, W))
+        prob[..., 0] = 1.0
         source = np.full((S, A), -1)
         for j in range(L - 1, -1, -1):
             known = self.counts[j].known[self.maps[d][j]]  # (S, A) in rung d's cells
@@ -82,13 +92,25 @@ class RMaxMFRL(Agent):
             source[sel] = j
             cells, acts = np.nonzero(sel)
             src = self.maps[d][j][cells]
-            succ[cells, acts] = transfer_successors(self.counts[j], grid, cells, src, acts)
-            bonus = self.cfg.agent.beta * max(0, d - j)
-            reward[cells, acts] = self.counts[j].reward[src, acts] + bonus
+            mj = self.counts[j].m
+            succ[cells, acts, :mj] = transfer_successors(self.counts[j], grid, cells, src, acts)
+            bonus = 0.0 if exploit else self.cfg.agent.beta * max(0, d - j)
+            reward[cells, acts, :mj] = self.counts[j].reward[src, acts] + bonus
+            prob[cells, acts] = 0.0
+            prob[cells, acts, :mj] = 1.0 / mj
         terminal = np.zeros(S, dtype=bool)
         terminal[goal] = True
-        prob = np.full((S, A, m), 1.0 / m)
         return TabularModel(succ=succ, prob=prob, reward=reward, terminal=terminal)
+
+    def exploitation(self) -> tuple[np.ndarray, float | None]:
+        """The top rung's plan on what is known: each pair from the highest rung that knows it
+        (the top rung's own data, else the lower rung's model, without bonus), and a pair no rung
+        knows planned as blocked (pessimistic); with its value of the start."""
+        a, d = self.cfg.agent, self.top
+        plan = value_iteration(
+            self.tabular(d, exploit=True), a.gamma, a.vi_tol, priority=self.tie_priority(d)
+        )
+        return plan.policy.copy(), float(plan.V[self.ladder.top.start_cell])
 
     def plan(self, d: int, *, fresh: bool = False) -> Plan:
         """The greedy plan of rung ``d`` (rebuilt when knowledge changed since the last one)."""
@@ -99,6 +121,7 @@ class RMaxMFRL(Agent):
                 self.cfg.agent.gamma,
                 self.cfg.agent.vi_tol,
                 V0=None if prev is None else prev.V,
+                priority=self.tie_priority(d),
             )
         return self.plans[d]  # type: ignore[return-value]
 
@@ -173,6 +196,7 @@ class RMaxMFRL(Agent):
             "start_value": float(top.V[self.ladder.top.start_cell]),
             "rmax": {
                 "m": self.cfg.agent.m,
+                "m_per_rung": list(self.m),
                 "m_known": self.cfg.agent.m_known,
                 "vmax": self.vmax,
                 "known_pairs": [c.n_known for c in self.counts],

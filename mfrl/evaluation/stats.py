@@ -1,0 +1,145 @@
+"""Aggregate statistics over runs, after Agarwal et al. (2021), "Deep reinforcement learning at
+the edge of the statistical precipice": the interquartile mean (IQM) with stratified bootstrap
+confidence intervals, probability of improvement, performance profiles, and paired per-seed
+ratios with intervals.
+
+Scores come grouped by stratum (a world, or a world and variant): a list of 1-D arrays, one per
+stratum, each holding one value per seed. A bootstrap replicate resamples the seeds of every
+stratum with replacement and keeps the strata, so a world with more runs weighs more but none
+is dropped. ``inf`` is a legal score (a run that never reached the target: "never"); an IQM
+whose middle half reaches it is ``inf``. The reference implementation is the ``rliable`` package
+(the ``stats`` extra); this module is numpy only so that the sweep table needs nothing more, and
+the tests check it against ``rliable``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+Strata = Sequence[Sequence[float]]
+
+
+def iqm(values: Sequence[float] | np.ndarray) -> float:
+    """The interquartile mean: the mean of the middle 50 % of the sorted values (a quarter cut
+    from each end, as ``scipy.stats.trim_mean(x, 0.25)``)."""
+    x = np.sort(np.asarray(values, dtype=float).ravel())
+    n = x.size
+    if n == 0:
+        return float("nan")
+    cut = int(0.25 * n)
+    mid = x[cut : n - cut]
+    if np.isposinf(mid).any():
+        return float("inf")
+    return float(mid.mean())
+
+
+@dataclass(frozen=True)
+class Interval:
+    """A point estimate with its confidence interval."""
+
+    estimate: float
+    low: float
+    high: float
+    n: int
+
+    def __str__(self) -> str:
+        return f"{_num(self.estimate)} [{_num(self.low)}, {_num(self.high)}]"
+
+
+def _num(v: float) -> str:
+    if np.isnan(v):
+        return "nan"
+    if np.isinf(v):
+        return "inf" if v > 0 else "-inf"
+    return f"{v:.3g}" if abs(v) < 1000 else f"{v:.0f}"
+
+
+def stratified_bootstrap(
+    strata: Strata,
+    statistic: Callable[[np.ndarray], float] = iqm,
+    *,
+    reps: int = 2000,
+    confidence: float = 0.95,
+    seed: int = 0,
+) -> Interval:
+    """``statistic`` of all scores pooled, with a percentile interval from ``reps`` stratified
+    bootstrap replicates (seeds resampled within each stratum)."""
+    groups = [np.asarray(g, dtype=float).ravel() for g in strata if len(g)]
+    n = sum(g.size for g in groups)
+    if n == 0:
+        return Interval(float("nan"), float("nan"), float("nan"), 0)
+    estimate = statistic(np.concatenate(groups))
+    rng = np.random.default_rng(seed)
+    boot = np.empty(reps)
+    for r in range(reps):
+        boot[r] = statistic(np.concatenate([g[rng.integers(0, g.size, g.size)] for g in groups]))
+    alpha = 100 * (1 - confidence) / 2
+    finite = boot[~np.isnan(boot)]
+    if finite.size == 0:
+        return Interval(estimate, float("nan"), float("nan"), n)
+    low, high = np.percentile(finite, [alpha, 100 - alpha], method="linear")
+    return Interval(float(estimate), float(low), float(high), n)
+
+
+def probability_of_improvement(x: Strata, y: Strata) -> float:
+    """P(X > Y): per stratum, the chance that a run of X scores higher than a run of Y (ties
+    count half: the Mann-Whitney U over ``n m``), averaged over the strata. For a quantity where
+    lower is better (samples), pass the negated values."""
+    out = []
+    for gx, gy in zip(x, y, strict=True):
+        a, b = np.asarray(gx, dtype=float), np.asarray(gy, dtype=float)
+        if a.size == 0 or b.size == 0:
+            continue
+        gt = (a[:, None] > b[None, :]).mean()
+        eq = (a[:, None] == b[None, :]).mean()
+        out.append(gt + 0.5 * eq)
+    return float(np.mean(out)) if out else float("nan")
+
+
+def probability_of_improvement_ci(
+    x: Strata, y: Strata, *, reps: int = 2000, confidence: float = 0.95, seed: int = 0
+) -> Interval:
+    """:func:`probability_of_improvement` with a stratified bootstrap interval (each side's seeds
+    resampled within each stratum)."""
+    gx = [np.asarray(g, dtype=float) for g in x]
+    gy = [np.asarray(g, dtype=float) for g in y]
+    estimate = probability_of_improvement(gx, gy)
+    rng = np.random.default_rng(seed)
+
+    def resample(gs: list[np.ndarray]) -> list[np.ndarray]:
+        return [g[rng.integers(0, g.size, g.size)] if g.size else g for g in gs]
+
+    boot = np.array([probability_of_improvement(resample(gx), resample(gy)) for _ in range(reps)])
+    alpha = 100 * (1 - confidence) / 2
+    low, high = np.percentile(boot, [alpha, 100 - alpha])
+    return Interval(estimate, float(low), float(high), sum(g.size for g in gx))
+
+
+def paired_ratios(
+    x: Strata, y: Strata, *, reps: int = 2000, confidence: float = 0.95, seed: int = 0
+) -> Interval:
+    """Per-seed ratios ``x_i / y_i`` of runs paired by stratum and seed (same world, same seed),
+    summarised by their IQM with a stratified bootstrap interval. A pair where both are ``inf``
+    (neither got there) is left out; one ``inf`` makes the ratio ``inf`` or 0."""
+    ratios = []
+    for gx, gy in zip(x, y, strict=True):
+        a, b = np.asarray(gx, dtype=float), np.asarray(gy, dtype=float)
+        if a.shape != b.shape:
+            raise ValueError(
+                f"paired ratios need one value per seed each side: {a.shape}, {b.shape}"
+            )
+        keep = ~(np.isinf(a) & np.isinf(b))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratios.append(a[keep] / b[keep])
+    return stratified_bootstrap(ratios, iqm, reps=reps, confidence=confidence, seed=seed)
+
+
+def performance_profile(strata: Strata, taus: Sequence[float]) -> np.ndarray:
+    """The fraction of runs (each stratum weighted equally) whose score is at most each ``tau``:
+    for sample counts, the share of runs that got there within ``tau`` samples."""
+    groups = [np.asarray(g, dtype=float) for g in strata if len(g)]
+    t = np.asarray(taus, dtype=float)
+    return np.mean([(g[None, :] <= t[:, None]).mean(axis=1) for g in groups], axis=0)

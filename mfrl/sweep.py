@@ -29,12 +29,14 @@ import numpy as np
 
 from mfrl.config import Config, from_dict, read_toml
 from mfrl.errors import ConfigError, MfrlError
+from mfrl.evaluation.report import format_table, iqm_table, metric_columns
 from mfrl.progress import ProgressBar
 from mfrl.rundir_lock import SWEEP_LOCK, acquire, park
 from mfrl.runlog import writes_to
 
 SWEEP_KEYS = ("name", "base", "config", "agents", "vary", "seeds")
 RESULTS = "results"  # results.parquet, results.csv
+STATS_FILE = "stats.csv"  # IQM [95% CI] of the protocol's M2 and M4 per label
 RUNS_DIR = "runs"
 PLOTS_DIR = "plots"
 SPEC_FILE = "sweep_spec.json"  # the config a sweep asked of a run directory
@@ -463,6 +465,7 @@ class SweepResult:
     failed: dict[str, str]
     seconds: float
     files: list[Path]
+    stats: str = ""  # the IQM [95% CI] table of M2 and M4 per label (stats.csv)
 
 
 def run_sweep(
@@ -541,6 +544,9 @@ def _sweep(
             _run_pool(payload, workers, finished)
     rows = [table_row(s, done[s.id]) for s in specs if s.id in done]
     files = write_table(rows, out)
+    stats = iqm_table(rows, list(sweep.vary))
+    if stats:
+        files.append(write_stats(stats, out))
     if plots and rows:
         curves = {s.id: done[s.id]["curve"] for s in specs if s.id in done}
         files += plot_sweep(rows, curves, out / PLOTS_DIR, list(sweep.vary))
@@ -552,6 +558,7 @@ def _sweep(
         failed=failed,
         seconds=time.perf_counter() - t0,
         files=files,
+        stats=format_table(stats),
     )
 
 
@@ -731,6 +738,7 @@ def table_row(spec: RunSpec, result: dict[str, Any]) -> dict[str, Any]:
     }
     for i, n in enumerate(s.get("samples_per_rung", [])):
         row[f"samples_rung{i}"] = n
+    row.update(metric_columns(s))  # the evaluation protocol's M2-M5
     return row
 
 
@@ -751,6 +759,19 @@ def write_table(rows: list[dict[str, Any]], out: Path) -> list[Path]:
     pq.write_table(table, out / f"{RESULTS}.parquet")
     pacsv.write_csv(table, out / f"{RESULTS}.csv")
     return [out / f"{RESULTS}.parquet", out / f"{RESULTS}.csv"]
+
+
+def write_stats(stats: list[dict[str, Any]], out: Path) -> Path:
+    """``stats.csv``: per label (and varied values), IQM [95% CI] of M2 and M4."""
+    import csv
+
+    path = out / STATS_FILE
+    cols = list(dict.fromkeys(k for r in stats for k in r))
+    with writes_to(path), open(path, "w", newline="", encoding="utf-8") as fh:
+        w = csv.DictWriter(fh, fieldnames=cols)
+        w.writeheader()
+        w.writerows(stats)
+    return path
 
 
 def read_table(out: Path) -> list[dict[str, Any]]:

@@ -70,6 +70,9 @@ def sweep(sweep_file, out, workers, ray_address, quiet, no_plots, table_only) ->
     )
     if table_only:
         click.echo(f"table of {len(result.rows)} finished runs of {spec.n_runs}")
+    if result.stats:
+        click.echo("IQM [95% CI] over seeds x worlds (stratified bootstrap):")
+        click.echo(result.stats)
     for path in result.files:
         click.echo(str(path))
     if result.failed:

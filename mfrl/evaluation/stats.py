@@ -80,8 +80,16 @@ def stratified_bootstrap(
     finite = boot[~np.isnan(boot)]
     if finite.size == 0:
         return Interval(estimate, float("nan"), float("nan"), n)
-    low, high = np.percentile(finite, [alpha, 100 - alpha], method="linear")
-    return Interval(float(estimate), float(low), float(high), n)
+    low, high = _percentiles(finite, alpha)
+    return Interval(float(estimate), low, high, n)
+
+
+def _percentiles(x: np.ndarray, alpha: float) -> tuple[float, float]:
+    """The ``alpha`` and ``100 - alpha`` percentiles, nearest rank (``inf`` stays ``inf``)."""
+    s = np.sort(x)
+    lo = int(np.floor(alpha / 100 * (s.size - 1)))
+    hi = int(np.ceil((1 - alpha / 100) * (s.size - 1)))
+    return float(s[lo]), float(s[hi])
 
 
 def probability_of_improvement(x: Strata, y: Strata) -> float:
@@ -114,8 +122,8 @@ def probability_of_improvement_ci(
 
     boot = np.array([probability_of_improvement(resample(gx), resample(gy)) for _ in range(reps)])
     alpha = 100 * (1 - confidence) / 2
-    low, high = np.percentile(boot, [alpha, 100 - alpha])
-    return Interval(estimate, float(low), float(high), sum(g.size for g in gx))
+    low, high = _percentiles(boot[~np.isnan(boot)], alpha)
+    return Interval(estimate, low, high, sum(g.size for g in gx))
 
 
 def paired_ratios(

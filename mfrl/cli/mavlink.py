@@ -38,7 +38,8 @@ def _params(values: tuple[str, ...]) -> dict[str, float]:
     "--connect",
     default="udpout:127.0.0.1:14550",
     show_default=True,
-    help="The vehicle's side: udpout:HOST:PORT (as PX4 SITL) or tcpin:HOST:PORT (as ArduPilot).",
+    help="The vehicle's side: udpout:HOST:PORT (as PX4 SITL) or tcpin:HOST:PORT (as ArduPilot); "
+    "a listening port 0 picks a free port, named on the first line.",
 )
 @click.option("--scene", default=DEFAULT_SCENE, show_default=True, help="Scene file or name.")
 @click.option(
@@ -105,7 +106,7 @@ def sitl(
     from mfrl.world.wind import WindParams
 
     try:
-        parse_address(connect)
+        parse_address(connect, any_port=True)
     except ValueError as e:
         raise ConfigError("--connect", str(e)) from None
     if not 0.0 <= loss < 1.0:
@@ -146,7 +147,7 @@ def sitl(
         signal.signal(signal.SIGTERM, lambda *_: vehicle.stop())
     name = "ArduPilot Copter" if autopilot == "ardupilot" else "PX4"
     click.echo(
-        f"mfrl sitl: {name}-like quadrotor, system {opts.system_id}, on {connect}; scene "
+        f"mfrl sitl: {name}-like quadrotor, system {opts.system_id}, on {vehicle.address}; scene "
         f"{sc.path.name}, start {sc.start[0]:g}, {sc.start[1]:g} = local NED origin, heading "
         f"{heading:g} deg; speed-up {speedup:g}x, loss {loss:g}, latency {latency:g} ms",
         err=True,
@@ -177,10 +178,12 @@ def fly(connect, config_path, scene, ladder, seed, out, dry_run, allow_real_vehi
     from mfrl.config import load_config
     from mfrl.ladder import resolve_rungs
     from mfrl.mavlink.client import client_options, release, shared_client
+    from mfrl.mavlink.errors import LinkLostError
     from mfrl.mavlink.preflight import FAIL, format_checklist, preflight
     from mfrl.mavlink.settings import flight_settings, with_connect
     from mfrl.progress import LearningProgress
     from mfrl.run import execute, prepare
+    from mfrl.rungs.mavlink import check_route
     from mfrl.rungs.mavlink import prepare as prepare_link
     from mfrl.world.scene import load_scene
 
@@ -198,6 +201,7 @@ def fly(connect, config_path, scene, ladder, seed, out, dry_run, allow_real_vehi
     grid = sc.occupancy(rc.cell_size, rc.level)
     start = tuple(float(v) for v in grid.centre(grid.cell_of(sc.start)))
     settings = flight_settings(rc, sc, start)  # type: ignore[arg-type]
+    check_route(sc, grid, settings.fence)  # before the link: no flight that cannot reach the goal
     mode = "DRY RUN (no arming, no motion commands)" if settings.dry_run else "LIVE"
     click.echo(f"mfrl fly: {mode} on {settings.address}")
     client = shared_client(settings.address, client_options(settings, click.echo))
@@ -216,7 +220,10 @@ def fly(connect, config_path, scene, ladder, seed, out, dry_run, allow_real_vehi
         cfg, run_dir = prepare(cfg, out)
         click.echo(f"run directory: {run_dir}")
         with LearningProgress(cfg.max_samples, cfg.ladder, enabled=not quiet) as bar:
-            summary = execute(cfg, run_dir, progress=bar.on_sample)
+            try:
+                summary = execute(cfg, run_dir, progress=bar.on_sample)
+            except LinkLostError as e:
+                raise e.in_run(run_dir) from None
     finally:
         release(client)
     ev = summary["eval"]

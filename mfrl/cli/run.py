@@ -30,6 +30,7 @@ def run(config_path, scene, ladder, seed, agent_name, out, resume, quiet, connec
     from dataclasses import replace
 
     from mfrl.config import load_config
+    from mfrl.mavlink.errors import LinkLostError
     from mfrl.mavlink.settings import with_connect
     from mfrl.progress import LearningProgress
     from mfrl.run import execute, load_run_config, prepare
@@ -49,7 +50,10 @@ def run(config_path, scene, ladder, seed, agent_name, out, resume, quiet, connec
     click.echo(f"run directory: {run_dir}")
     bar = LearningProgress(cfg.max_samples, cfg.ladder, enabled=not quiet)
     with bar, _warnings_as_lines():
-        summary = execute(cfg, run_dir, progress=bar.on_sample, replay_progress=bar.on_replay)
+        try:
+            summary = execute(cfg, run_dir, progress=bar.on_sample, replay_progress=bar.on_replay)
+        except LinkLostError as e:  # the vehicle's link: say how to continue this run
+            raise e.in_run(run_dir) from None
     ev = summary["eval"]
     ratio = "n/a" if ev["path_ratio"] is None else f"{ev['path_ratio']:.2f}"
     click.echo(

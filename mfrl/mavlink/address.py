@@ -66,8 +66,9 @@ class Address:
         return bool(addrs) and all(ipaddress.ip_address(a).is_loopback for a in addrs)
 
 
-def parse_address(text: str) -> Address:
-    """Parse a connection string; ``ValueError`` says what is wrong and what is allowed."""
+def parse_address(text: str, *, any_port: bool = False) -> Address:
+    """Parse a connection string; ``ValueError`` says what is wrong and what is allowed.
+    ``any_port``: a listening address (``udpin``, ``tcpin``) may give port 0, a free port."""
     text = text.strip()
     allowed = (
         "use udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT "
@@ -84,6 +85,8 @@ def parse_address(text: str) -> Address:
             port = int(port_text)
         except ValueError:
             raise ValueError(f"{text!r}: port {port_text!r} is not a number") from None
+        if port == 0 and any_port and scheme in ("udpin", "tcpin"):
+            return Address(scheme, host=host, port=0)
         if not 0 < port < 65536:
             raise ValueError(f"{text!r}: port {port} is not in 1..65535")
         return Address(scheme, host=host, port=port)

@@ -19,8 +19,12 @@ raises :class:`~mfrl.mavlink.errors.CommandRefusedError` quoting the vehicle's l
 answer :class:`~mfrl.mavlink.errors.CommandTimeoutError`. A command may come with a ``done`` test
 (armed, in the mode, climbing) that also counts as success, so a lost acknowledgement of a
 command that took effect is not an error, nor is the refusal of its repeat (a second take-off)
-if the test passes within one more ``command_timeout``. In a dry run, arming and motion commands
-and the setpoint stream are not sent but described through ``echo``.
+if the test passes within one more ``command_timeout``. In a dry run, arming and motion commands,
+parameter changes and the setpoint stream are not sent but described through ``echo``.
+
+Parameters are read (:meth:`VehicleClient.get_param`) and set (:meth:`VehicleClient.set_param`) by
+their ``param_type``, in the autopilot's encoding of integers (bytewise on PX4, C-cast on
+ArduPilot, or what ``AUTOPILOT_VERSION`` announces; :func:`~mfrl.mavlink.protocol.param_encoding`).
 
 Clients are shared by connection string (:func:`shared_client`), so the learning rung and the
 evaluation rung of one run fly the same vehicle over one link. When the process exits with
@@ -59,10 +63,16 @@ from mfrl.mavlink.protocol import (
     RESULTS,
     Autopilot,
     autopilot_for,
+    bound_address,
     command_name,
+    decode_param,
+    encode_param,
     load_signing_key,
     mavlink,
     open_link,
+    param_encoding,
+    param_message,
+    value_bytes,
 )
 from mfrl.mavlink.safety import Carrot, SafetyGate
 
@@ -153,6 +163,7 @@ class VehicleClient:
             signing_key=self.opt.signing_key,
             connect_timeout=self.opt.connect_timeout,
         )
+        self.address = bound_address(self.address, self.conn)  # a port 0 made definite
         self._cond = threading.Condition(threading.RLock())
         self._send_lock = threading.Lock()
         self._stop = threading.Event()
@@ -165,7 +176,8 @@ class VehicleClient:
         self.messages: dict[str, Any] = {}
         self.ranges: dict[int, Range] = {}
         self.attitudes: deque[Any] = deque(maxlen=64)  # recent ATTITUDE, for range readings
-        self.params: dict[str, float] = {}
+        self.params: dict[str, Any] = {}  # the latest PARAM_VALUE of each name
+        self.capabilities: int | None = None  # AUTOPILOT_VERSION.capabilities
         self.statustexts: deque[tuple[float, int, str]] = deque(maxlen=200)
         self._acks: list[Any] = []
         self.gate: SafetyGate | None = None
@@ -286,7 +298,7 @@ class VehicleClient:
                 log.log(_LEVELS.get(m.severity, 20), "%s: %s", self.peer, text)
             elif mtype == "PARAM_VALUE":
                 pid = m.param_id if isinstance(m.param_id, str) else m.param_id.decode()
-                self.params[pid.rstrip("\x00")] = float(m.param_value)
+                self.params[pid.rstrip("\x00")] = m
             elif mtype == "DISTANCE_SENSOR":
                 self.ranges[m.orientation] = Range(
                     m.current_distance / 100.0, m.max_distance / 100.0, m.time_boot_ms / 1000.0
@@ -295,6 +307,8 @@ class VehicleClient:
                 self.messages[mtype] = m
                 if mtype == "ATTITUDE":
                     self.attitudes.append(m)
+                elif mtype == "AUTOPILOT_VERSION":
+                    self.capabilities = int(m.capabilities)
             boot = getattr(m, "time_boot_ms", None)
             if boot is not None:
                 self.clock.update(boot)
@@ -397,6 +411,17 @@ class VehicleClient:
         return True
 
     # --- state -------------------------------------------------------------------------------
+    @property
+    def lock(self) -> threading.Condition:
+        """Held by the I/O thread while it handles what arrived and while it sends a setpoint
+        (with the count :attr:`sent_setpoints`): hold it to read a consistent state."""
+        return self._cond
+
+    @property
+    def param_encoding(self) -> str:
+        """How the vehicle packs integer parameters: ``"bytewise"`` or ``"c-cast"``."""
+        return param_encoding(self.autopilot, self.capabilities)
+
     @property
     def armed(self) -> bool:
         hb = self.heartbeat
@@ -676,7 +701,8 @@ class VehicleClient:
         return self.messages.get(mtype)
 
     def get_param(self, name: str, timeout: float | None = None) -> float | None:
-        """Read one parameter (None if the vehicle does not report it)."""
+        """Read one parameter, decoded by its type (an ``int`` for the integer types); None if
+        the vehicle does not answer (``command_retries`` requests of ``timeout`` wall s)."""
         timeout = self.opt.command_timeout if timeout is None else timeout
         for _ in range(self.opt.command_retries):
             with self._cond:
@@ -687,8 +713,65 @@ class VehicleClient:
                 )
             )
             if self.wait(lambda: name in self.params, timeout):
-                return self.params[name]
+                return self._param_value(self.params[name])
         return None
+
+    def _param_value(self, m: Any) -> float:
+        return decode_param(value_bytes(m), m.param_type, self.param_encoding)
+
+    def set_param(self, name: str, value: float, timeout: float | None = None) -> float | None:
+        """Set a parameter, encoded for its type (read first if not yet known) and the
+        vehicle's encoding; the value the vehicle reports back. A dry run describes it and
+        returns None. Raises :class:`CommandRefusedError` if the vehicle keeps another value,
+        :class:`CommandTimeoutError` if it does not answer."""
+        timeout = self.opt.command_timeout if timeout is None else timeout
+        known = self.params.get(name)
+        if known is None:
+            if self.get_param(name, timeout) is None:
+                raise CommandTimeoutError(
+                    f"{self.peer} did not report the parameter {name}, so it cannot be set; "
+                    "is the name right and the link up?"
+                )
+            known = self.params[name]
+        ptype, encoding = int(known.param_type), self.param_encoding
+        try:
+            raw = encode_param(value, ptype, encoding)
+        except ValueError as e:
+            raise MavlinkError(f"cannot set {name} on {self.peer}: {e}") from None
+        want = decode_param(raw, ptype, encoding)
+        if self.opt.dry_run:
+            self.opt.echo(f"dry run: would send PARAM_SET {name} = {want:g}")
+            return None
+        last: float | None = None
+
+        def reported() -> bool:
+            nonlocal last
+            m = self.params.get(name)
+            if m is None:
+                return False
+            last = self._param_value(m)
+            return last == want
+
+        sent_at = time.monotonic()
+        for _ in range(self.opt.command_retries):
+            with self._cond:
+                self.params.pop(name, None)
+            msg = self.conn.mav.param_set_encode(
+                self.system, self.component, name.encode(), 0.0, ptype
+            )
+            self._write(param_message(msg, raw))
+            if self.wait(reported, timeout):
+                return last
+        if last is not None:
+            texts = self.recent_statustext(sent_at - 0.5)
+            said = f'; it said: "{texts[-1]}"' if texts else ""
+            raise CommandRefusedError(
+                f"{self.peer} kept {name} = {last:g} when set to {want:g}{said}"
+            )
+        raise CommandTimeoutError(
+            f"{self.peer} did not confirm {name} = {want:g} after {self.opt.command_retries} "
+            f"attempts of {timeout:g} s each"
+        )
 
     def _need_autopilot(self) -> Autopilot:
         if self.autopilot is None:

@@ -10,8 +10,12 @@ Each item is ``ok``, ``warn`` (flying is possible but a safety net is missing) o
 * **battery**: SYS_STATUS remaining charge and voltage;
 * **geofence**: the autopilot's own fence (``FENCE_ENABLE`` / ``GF_ACTION``) on and not tighter
   than ours (targets outside it are silently dropped);
+* **speed limit**: ``WPNAV_SPEED`` / ``MPC_XY_VEL_MAX`` at least our ``max_speed``;
 * **link-loss failsafe**: ``FS_GCS_ENABLE`` (and ``SYSID_MYGCS`` our system id) / ``NAV_DLL_ACT``
   set, so the vehicle acts on its own if mfrl dies;
+
+A parameter the vehicle does not answer for (``get_param`` gives None, as on a lossy radio) makes
+its item a warning naming it.
 * **rangefinders**: DISTANCE_SENSOR readings in the horizontal directions the safety layer uses.
 """
 
@@ -132,70 +136,89 @@ def _battery(client: VehicleClient) -> Check:
     return Check("battery", status, f"{pct} %, {volts:.2f} V")
 
 
+def _g(value: float | None, unit: str = "", missing: str = "not reported") -> str:
+    """A parameter for the checklist: ``missing`` when the vehicle did not answer for it."""
+    return missing if value is None else f"{value:g}{unit}"
+
+
 def _params(client: VehicleClient, s: FlightSettings) -> list[Check]:
+    """geofence, speed limit, link-loss failsafe. A parameter the vehicle does not answer for
+    (a lossy radio) is a warning that names it, never an error."""
     ap = client.autopilot
     if ap is None:
         return []
-    get = client.get_param
     if ap.name == "ArduPilot":
-        enable, radius, alt_max = get("FENCE_ENABLE"), get("FENCE_RADIUS"), get("FENCE_ALT_MAX")
-        fs, mygcs, fs_t = get("FS_GCS_ENABLE"), get("SYSID_MYGCS"), get("FS_GCS_TIMEOUT")
-        if enable is None:
-            fence = Check("geofence", WARN, "FENCE_ENABLE not reported")
-        elif not enable:
-            fence = Check(
-                "geofence",
-                WARN,
-                "FENCE_ENABLE = 0: the autopilot has no fence of its own (only ours)",
-            )
-        else:
-            reach = _reach(s)
-            tight = (radius is not None and radius < reach) or (
-                alt_max is not None and alt_max < s.fence.alt_max
-            )
-            fence = Check(
-                "geofence",
-                WARN if tight else OK,
-                f"FENCE_ENABLE = 1, FENCE_RADIUS {radius:g} m, FENCE_ALT_MAX {alt_max:g} m; "
-                f"ours reaches {reach:.1f} m and {s.fence.alt_max:g} m"
-                + ("; the autopilot's is tighter: it will drop our setpoints" if tight else ""),
-            )
-        if fs is None:
-            failsafe = Check("link-loss failsafe", WARN, "FS_GCS_ENABLE not reported")
-        elif not fs:
-            failsafe = Check(
-                "link-loss failsafe",
-                WARN,
-                "FS_GCS_ENABLE = 0: if mfrl or the link dies the vehicle holds its last target; "
-                "set FS_GCS_ENABLE = 5 (land) or 1 (RTL)",
-            )
-        elif mygcs is not None and int(mygcs) != s.gcs_system_id:
-            failsafe = Check(
-                "link-loss failsafe",
-                WARN,
-                f"SYSID_MYGCS = {mygcs:g} but we are system {s.gcs_system_id}: the GCS failsafe "
-                "does not count our heartbeats",
-            )
-        else:
-            failsafe = Check(
-                "link-loss failsafe",
-                OK,
-                f"FS_GCS_ENABLE = {fs:g} after {fs_t if fs_t is not None else '?'} s",
-            )
-        return [fence, failsafe]
-    action, hor, ver = get("GF_ACTION"), get("GF_MAX_HOR_DIST"), get("GF_MAX_VER_DIST")
-    dll, dll_t = get("NAV_DLL_ACT"), get("COM_DL_LOSS_T")
-    if action is None:
-        fence = Check("geofence", WARN, "GF_ACTION not reported")
-    elif not action or not (hor or ver):
+        return _ardupilot_params(client, s)
+    return _px4_params(client, s)
+
+
+def _ardupilot_params(client: VehicleClient, s: FlightSettings) -> list[Check]:
+    get = client.get_param
+    enable, radius, alt_max = get("FENCE_ENABLE"), get("FENCE_RADIUS"), get("FENCE_ALT_MAX")
+    if enable is None:
+        fence = Check("geofence", WARN, "FENCE_ENABLE not reported")
+    elif not enable:
         fence = Check(
             "geofence",
             WARN,
-            f"GF_ACTION = {action:g}, GF_MAX_HOR_DIST {hor or 0:g}, GF_MAX_VER_DIST {ver or 0:g}: "
-            "no autopilot fence of its own (only ours)",
+            "FENCE_ENABLE = 0: the autopilot has no fence of its own (only ours)",
         )
     else:
-        fence = Check("geofence", OK, f"GF_ACTION = {action:g}, {hor:g} m, {ver:g} m")
+        fence = _fence_check(
+            f"FENCE_ENABLE = {enable:g}", s, {"FENCE_RADIUS": radius, "FENCE_ALT_MAX": alt_max}
+        )
+    speed = _speed_check("WPNAV_SPEED", get("WPNAV_SPEED"), "cm/s", 0.01, s)
+    fs, mygcs, fs_t = get("FS_GCS_ENABLE"), get("SYSID_MYGCS"), get("FS_GCS_TIMEOUT")
+    if fs is None:
+        failsafe = Check("link-loss failsafe", WARN, "FS_GCS_ENABLE not reported")
+    elif not fs:
+        failsafe = Check(
+            "link-loss failsafe",
+            WARN,
+            "FS_GCS_ENABLE = 0: if mfrl or the link dies the vehicle holds its last target; "
+            "set FS_GCS_ENABLE = 5 (land) or 1 (RTL)",
+        )
+    elif mygcs is None:
+        failsafe = Check(
+            "link-loss failsafe",
+            WARN,
+            f"FS_GCS_ENABLE = {fs:g}, SYSID_MYGCS not reported: cannot tell whether the GCS "
+            f"failsafe counts our heartbeats (system {s.gcs_system_id})",
+        )
+    elif int(mygcs) != s.gcs_system_id:
+        failsafe = Check(
+            "link-loss failsafe",
+            WARN,
+            f"SYSID_MYGCS = {mygcs:g} but we are system {s.gcs_system_id}: the GCS failsafe "
+            "does not count our heartbeats",
+        )
+    else:
+        failsafe = Check(
+            "link-loss failsafe", OK, f"FS_GCS_ENABLE = {fs:g} after {_g(fs_t, missing='?')} s"
+        )
+    return [fence, speed, failsafe]
+
+
+def _px4_params(client: VehicleClient, s: FlightSettings) -> list[Check]:
+    get = client.get_param
+    action, hor, ver = get("GF_ACTION"), get("GF_MAX_HOR_DIST"), get("GF_MAX_VER_DIST")
+    if action is None:
+        fence = Check("geofence", WARN, "GF_ACTION not reported")
+    elif action and (hor is None or ver is None or hor or ver):
+        fence = _fence_check(
+            f"GF_ACTION = {action:g}",
+            s,
+            {"GF_MAX_HOR_DIST": _zero_off(hor), "GF_MAX_VER_DIST": _zero_off(ver)},
+        )
+    else:
+        fence = Check(
+            "geofence",
+            WARN,
+            f"GF_ACTION = {action:g}, GF_MAX_HOR_DIST {_g(hor)}, GF_MAX_VER_DIST {_g(ver)}: no "
+            "autopilot fence of its own (only ours)",
+        )
+    speed = _speed_check("MPC_XY_VEL_MAX", get("MPC_XY_VEL_MAX"), "m/s", 1.0, s)
+    dll, dll_t = get("NAV_DLL_ACT"), get("COM_DL_LOSS_T")
     if dll is None:
         failsafe = Check("link-loss failsafe", WARN, "NAV_DLL_ACT not reported")
     elif not dll:
@@ -205,8 +228,53 @@ def _params(client: VehicleClient, s: FlightSettings) -> list[Check]:
             "NAV_DLL_ACT = 0: data-link loss does nothing; set 3 (land) or 2 (RTL)",
         )
     else:
-        failsafe = Check("link-loss failsafe", OK, f"NAV_DLL_ACT = {dll:g} after {dll_t or '?'} s")
-    return [fence, failsafe]
+        failsafe = Check(
+            "link-loss failsafe", OK, f"NAV_DLL_ACT = {dll:g} after {_g(dll_t, missing='?')} s"
+        )
+    return [fence, speed, failsafe]
+
+
+def _zero_off(value: float | None) -> float | None:
+    """PX4's GF_MAX_HOR_DIST / GF_MAX_VER_DIST: 0 turns that limit off (inf)."""
+    return math.inf if value == 0 else value
+
+
+def _fence_check(head: str, s: FlightSettings, limits: dict[str, float | None]) -> Check:
+    """The autopilot's fence (on) against ours. ``limits``: its horizontal radius parameter,
+    then its altitude parameter, by name, in m (None: not reported; inf: that limit is off)."""
+    reach = _reach(s)
+    radius, alt = limits.values()
+    shown = ", ".join(f"{n} {'off' if v == math.inf else _g(v, ' m')}" for n, v in limits.items())
+    detail = f"{head}, {shown}; ours reaches {reach:.1f} m and {s.fence.alt_max:g} m"
+    tight = (radius is not None and radius < reach) or (alt is not None and alt < s.fence.alt_max)
+    missing = [name for name, v in limits.items() if v is None]
+    if tight:
+        detail += "; the autopilot's is tighter: it will drop our setpoints"
+    if missing:
+        detail += (
+            f"; {' and '.join(missing)} not reported: cannot tell whether the autopilot's "
+            "fence is tighter than ours"
+        )
+    return Check("geofence", WARN if tight or missing else OK, detail)
+
+
+def _speed_check(
+    name: str, value: float | None, unit: str, to_mps: float, s: FlightSettings
+) -> Check:
+    """The autopilot's horizontal speed limit (``value`` in ``unit``, ``to_mps`` m/s each)
+    against our ``max_speed``."""
+    if value is None:
+        return Check("speed limit", WARN, f"{name} not reported")
+    limit = value * to_mps
+    detail = f"{name} = {value:g} {unit}"
+    if limit < s.max_speed:
+        return Check(
+            "speed limit",
+            WARN,
+            f"{detail}, under our max_speed {s.max_speed:g} m/s: moves are slower than planned "
+            "and may end at move_timeout",
+        )
+    return Check("speed limit", OK, f"{detail}, at least our max_speed {s.max_speed:g} m/s")
 
 
 def _reach(s: FlightSettings) -> float:

@@ -13,15 +13,26 @@ hold         LOITER (5)              AUTO.LOITER (main 4, sub 3)
 land         LAND (9)                AUTO.LAND (main 4, sub 6)
 rtl          RTL (6)                 AUTO.RTL (main 4, sub 5)
 ===========  ======================  ==========================================
+
+Parameters travel as a float field (``PARAM_VALUE.param_value``, ``PARAM_SET.param_value``) with
+a ``param_type``. How an integer fills that field is the autopilot's choice, announced in
+``AUTOPILOT_VERSION.capabilities``: ArduPilot casts it (``MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_
+C_CAST``: 2 is 2.0), PX4 copies its bytes (``..._PARAM_ENCODE_BYTEWISE``: the int32 2 is the float
+whose bytes are ``02 00 00 00``, 2.8e-45). :func:`param_encoding`, :func:`decode_param` and
+:func:`encode_param` do both; the four bytes are read from and written to the wire as they are, so
+no integer is changed by a float conversion on the way (a byte pattern that is a signalling NaN
+would be).
 """
 
 from __future__ import annotations
 
 import hashlib
+import math
 import os
 import socket
+import struct
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -48,9 +59,14 @@ __all__ = [
     "PX4",
     "Autopilot",
     "autopilot_for",
+    "bound_address",
+    "decode_param",
+    "encode_param",
     "load_signing_key",
     "mavlink",
     "open_link",
+    "param_encoding",
+    "param_message",
 ]
 
 #: SET_POSITION_TARGET_LOCAL_NED type masks: position only, velocity only (yaw ignored).
@@ -145,6 +161,85 @@ def autopilot_for(autopilot_id: int) -> Autopilot | None:
     return {3: ARDUPILOT, 12: PX4}.get(autopilot_id)
 
 
+#: The two ways an autopilot puts an integer parameter into the float field.
+BYTEWISE, C_CAST = "bytewise", "c-cast"
+#: Integer ``MAV_PARAM_TYPE`` -> its little-endian struct format (the first bytes of the field).
+INT_PARAM_FORMATS: dict[int, str] = {
+    mavlink.MAV_PARAM_TYPE_UINT8: "<B",
+    mavlink.MAV_PARAM_TYPE_INT8: "<b",
+    mavlink.MAV_PARAM_TYPE_UINT16: "<H",
+    mavlink.MAV_PARAM_TYPE_INT16: "<h",
+    mavlink.MAV_PARAM_TYPE_UINT32: "<I",
+    mavlink.MAV_PARAM_TYPE_INT32: "<i",
+}
+
+
+def param_encoding(autopilot: Autopilot | None, capabilities: int | None = None) -> str:
+    """:data:`BYTEWISE` or :data:`C_CAST`: what ``AUTOPILOT_VERSION.capabilities`` announces, or
+    without it the family's own (PX4 bytewise, ArduPilot and others C-cast)."""
+    if capabilities is not None:
+        if capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE:
+            return BYTEWISE
+        if capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST:
+            return C_CAST
+    return BYTEWISE if autopilot is PX4 else C_CAST
+
+
+def value_bytes(m: Any) -> bytes:
+    """The four bytes of a ``PARAM_VALUE`` or ``PARAM_SET``'s ``param_value`` as received (the
+    first field of both payloads; MAVLink 2 drops trailing zero bytes)."""
+    buf = bytes(m.get_msgbuf())
+    if not buf:  # built here, never packed
+        return struct.pack("<f", m.param_value)
+    header = 10 if buf[0] == mavlink.PROTOCOL_MARKER_V2 else 6
+    raw = buf[header : header + min(buf[1], 4)]
+    return raw + bytes(4 - len(raw))
+
+
+def decode_param(raw: bytes, param_type: int, encoding: str) -> float:
+    """A parameter's value from the four bytes of its float field: an ``int`` for the integer
+    types (INT8 ... UINT32), a float for REAL32 (and for the 64-bit types, which the float
+    field cannot hold)."""
+    value = struct.unpack("<f", raw)[0]
+    fmt = INT_PARAM_FORMATS.get(param_type)
+    if fmt is None:
+        return value
+    if encoding == BYTEWISE:
+        return struct.unpack(fmt, raw[: struct.calcsize(fmt)])[0]
+    return int(value) if math.isfinite(value) and value == int(value) else value
+
+
+def encode_param(value: float, param_type: int, encoding: str) -> bytes:
+    """The four bytes of the float field for ``value`` of ``param_type``; ``ValueError`` for an
+    integer type given a fraction or a value out of its range."""
+    fmt = INT_PARAM_FORMATS.get(param_type)
+    if fmt is None:
+        return struct.pack("<f", float(value))
+    if not (math.isfinite(value) and value == int(value)):
+        raise ValueError(f"{value!r} is not an integer")
+    try:
+        packed = struct.pack(fmt, int(value))
+    except struct.error:
+        name = mavlink.enums["MAV_PARAM_TYPE"][param_type].name.removeprefix("MAV_PARAM_TYPE_")
+        raise ValueError(f"{int(value)} is out of the range of {name}") from None
+    if encoding == BYTEWISE:
+        return packed + bytes(4 - len(packed))
+    return struct.pack("<f", float(int(value)))
+
+
+def param_message(msg: Any, raw: bytes) -> Any:
+    """``msg`` (a ``PARAM_VALUE`` or ``PARAM_SET`` built by pymavlink) sending ``raw`` as its
+    ``param_value`` bytes exactly (pymavlink would pack a float, which can change them)."""
+    pack = msg._pack  # the payload packer every message's pack() ends in
+
+    def exact(mav: Any, crc_extra: int, payload: bytes, force_mavlink1: bool = False) -> bytes:
+        return pack(mav, crc_extra, raw + payload[4:], force_mavlink1=force_mavlink1)
+
+    msg._pack = exact
+    msg.param_value = struct.unpack("<f", raw)[0]
+    return msg
+
+
 def load_signing_key(path: str | Path) -> bytes:
     """A 32-byte MAVLink 2 signing key: a file holding 64 hex digits, or a passphrase (hashed
     with SHA-256, as MAVProxy's ``signing setup`` does)."""
@@ -193,6 +288,54 @@ class _Tcp(mavutil.mavtcp):
         self.closed_by_peer = True
 
 
+class _TcpIn(mavutil.mavtcpin):
+    """pymavlink's TCP server, one client at a time. Each client starts with a fresh parser, so
+    bytes a previous client left half-parsed (garbage, a cut packet) cannot swallow the new
+    client's first packets, and a client that closes its end frees the server for the next at
+    once (pymavlink's waits for a failed write). ``clients`` counts the clients accepted."""
+
+    def __init__(self, device: str, **kwargs: Any):
+        super().__init__(device, **kwargs)
+        self.clients = 0
+
+    def reset_parser(self) -> None:
+        mav = self.mav
+        mav.buf = bytearray()
+        mav.buf_index = 0
+        mav.expected_length = mavlink.HEADER_LEN_V1 + 2
+        mav.have_prefix_error = False
+
+    def _drop_client(self) -> None:
+        if self.port is not None:
+            self.port.close()
+        self.port = None
+        self.fd = self.listen.fileno()
+        self.reset_parser()
+
+    def recv(self, n: int | None = None) -> bytes:
+        if self.port is None:
+            try:
+                self.port, _ = self.listen.accept()
+            except OSError:
+                return b""
+            self.port.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            self.port.setblocking(False)
+            mavutil.set_close_on_exec(self.port.fileno())
+            self.fd = self.port.fileno()
+            self.reset_parser()
+            self.clients += 1
+        try:
+            data = self.port.recv(self.mav.bytes_needed() if n is None else n)
+        except BlockingIOError:
+            return b""
+        except OSError:
+            self._drop_client()
+            return b""
+        if not data:  # the client closed its end
+            self._drop_client()
+        return data
+
+
 def open_link(
     address: Address,
     *,
@@ -202,12 +345,19 @@ def open_link(
     connect_timeout: float = 5.0,
 ) -> Any:
     """Open a pymavlink connection (a ``mavfile``) for ``address``; MAVLink 2, signed if a key
-    is given (incoming unsigned packets are then rejected)."""
+    is given (incoming unsigned packets are then rejected). A listening address with port 0
+    binds a free port: :func:`bound_address` names it."""
     try:
         if address.scheme == "tcp":
             conn = _Tcp(
                 f"{address.host}:{address.port}",
                 connect_timeout,
+                source_system=source_system,
+                source_component=source_component,
+            )
+        elif address.scheme == "tcpin":
+            conn = _TcpIn(
+                f"{address.host}:{address.port}",
                 source_system=source_system,
                 source_component=source_component,
             )
@@ -232,3 +382,11 @@ def open_link(
     if signing_key is not None:
         conn.setup_signing(signing_key, sign_outgoing=True, allow_unsigned_callback=None)
     return conn
+
+
+def bound_address(address: Address, conn: Any) -> Address:
+    """``address`` with the port its listening link actually bound (``udpin``, ``tcpin``)."""
+    sock = conn.listen if address.scheme == "tcpin" else getattr(conn, "port", None)
+    if not address.listens or not isinstance(sock, socket.socket):
+        return address
+    return replace(address, port=sock.getsockname()[1])

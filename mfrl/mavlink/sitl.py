@@ -13,7 +13,9 @@ ones below:
   ``LOCAL_POSITION_NED``, ``GLOBAL_POSITION_INT``, ``ATTITUDE``, ``DISTANCE_SENSOR`` (the nine
   rangefinders), ``EKF_STATUS_REPORT`` (ArduPilot; ready two seconds after boot), at default
   rates or those set with ``MAV_CMD_SET_MESSAGE_INTERVAL``; ``HOME_POSITION`` and
-  ``AUTOPILOT_VERSION`` on ``MAV_CMD_REQUEST_MESSAGE``; parameters (read, list, set).
+  ``AUTOPILOT_VERSION`` on ``MAV_CMD_REQUEST_MESSAGE``; parameters (read, list, set), each
+  with the autopilot's type for it, integers packed as the autopilot packs them (ArduPilot:
+  C-cast, PX4: bytewise; announced in ``AUTOPILOT_VERSION.capabilities``).
 * Commands, each answered with ``COMMAND_ACK``: ``DO_SET_MODE`` (and ``SET_MODE``),
   ``COMPONENT_ARM_DISARM`` (refused before the EKF is ready, in a mode that cannot arm, after a
   crash), ``NAV_TAKEOFF`` (ArduPilot: GUIDED, armed, relative altitude; PX4: armed, altitude
@@ -52,13 +54,26 @@ from typing import IO, Any
 from mfrl.mavlink.address import parse_address
 from mfrl.mavlink.frames import Anchor, rotation_of
 from mfrl.mavlink.lossy import LossyLink
-from mfrl.mavlink.protocol import ARDUPILOT, PX4, Autopilot, mavlink, open_link
+from mfrl.mavlink.protocol import (
+    ARDUPILOT,
+    BYTEWISE,
+    C_CAST,
+    PX4,
+    Autopilot,
+    bound_address,
+    decode_param,
+    encode_param,
+    mavlink,
+    open_link,
+    param_message,
+    value_bytes,
+)
 from mfrl.vehicle import N_RANGEFINDERS, FlightController, Quadrotor
 from mfrl.world.compose import VEHICLE_PREFIX, compose
 from mfrl.world.scene import Scene
 from mfrl.world.wind import WindField, WindParams
 
-__all__ = ["DEFAULT_PARAMS", "SitlOptions", "SitlVehicle"]
+__all__ = ["DEFAULT_PARAMS", "PARAM_TYPES", "SitlOptions", "SitlVehicle"]
 
 #: Where the SITL vehicle is on Earth (ArduPilot's default SITL location, CMAC).
 HOME_LAT, HOME_LON, HOME_AMSL = -35.363261, 149.165230, 584.0
@@ -75,16 +90,16 @@ DEFAULT_PARAMS: dict[str, dict[str, float]] = {
         "SYSID_THISMAV": 1,
         "SYSID_MYGCS": 255,
         "FS_GCS_ENABLE": 0,
-        "FS_GCS_TIMEOUT": 5,
+        "FS_GCS_TIMEOUT": 5.0,
         "FENCE_ENABLE": 0,
         "FENCE_TYPE": 7,
-        "FENCE_RADIUS": 300,
-        "FENCE_ALT_MAX": 100,
+        "FENCE_RADIUS": 300.0,
+        "FENCE_ALT_MAX": 100.0,
         "FENCE_ACTION": 1,
         "RNGFND1_TYPE": 10,
         "RNGFND1_MAX_CM": 600,
         "RNGFND1_ORIENT": 25,
-        "WPNAV_SPEED": 500,
+        "WPNAV_SPEED": 500.0,
         "WP_YAW_BEHAVIOR": 0,
         "RTL_ALT": 1500,
         "BATT_MONITOR": 4,
@@ -98,12 +113,44 @@ DEFAULT_PARAMS: dict[str, dict[str, float]] = {
         "COM_OF_LOSS_T": 1.0,
         "COM_OBL_RC_ACT": 0,
         "GF_ACTION": 1,
-        "GF_MAX_HOR_DIST": 0,
-        "GF_MAX_VER_DIST": 0,
-        "MPC_XY_VEL_MAX": 12,
+        "GF_MAX_HOR_DIST": 0.0,
+        "GF_MAX_VER_DIST": 0.0,
+        "MPC_XY_VEL_MAX": 12.0,
         "MIS_TAKEOFF_ALT": 2.5,
-        "COM_DISARM_PRFLT": 10,
+        "COM_DISARM_PRFLT": 10.0,
         "SENS_EN_SF1XX": 0,
+    },
+}
+_I8, _I16, _I32 = (
+    mavlink.MAV_PARAM_TYPE_INT8,
+    mavlink.MAV_PARAM_TYPE_INT16,
+    mavlink.MAV_PARAM_TYPE_INT32,
+)
+#: The autopilots' types of the integer parameters above (the others are REAL32).
+PARAM_TYPES: dict[str, dict[str, int]] = {
+    "ardupilot": {
+        "SYSID_THISMAV": _I16,
+        "SYSID_MYGCS": _I16,
+        "FS_GCS_ENABLE": _I8,
+        "FENCE_ENABLE": _I8,
+        "FENCE_TYPE": _I8,
+        "FENCE_ACTION": _I8,
+        "RNGFND1_TYPE": _I8,
+        "RNGFND1_MAX_CM": _I16,
+        "RNGFND1_ORIENT": _I8,
+        "WP_YAW_BEHAVIOR": _I8,
+        "RTL_ALT": _I32,
+        "BATT_MONITOR": _I8,
+        "DISARM_DELAY": _I8,
+        "LAND_SPEED": _I16,
+    },
+    "px4": {
+        "MAV_SYS_ID": _I32,
+        "NAV_DLL_ACT": _I32,
+        "COM_DL_LOSS_T": _I32,
+        "COM_OBL_RC_ACT": _I32,
+        "GF_ACTION": _I32,
+        "SENS_EN_SF1XX": _I32,
     },
 }
 #: Default message intervals (s, simulated), by message name.
@@ -149,11 +196,19 @@ class SitlVehicle:
         if not o.speedup > 0:
             raise ValueError(f"speedup must be > 0, got {o.speedup}")
         self.ap: Autopilot = ARDUPILOT if o.autopilot == "ardupilot" else PX4
-        self.params = dict(DEFAULT_PARAMS[o.autopilot])
+        self.params: dict[str, float] = dict(DEFAULT_PARAMS[o.autopilot])
+        types = PARAM_TYPES[o.autopilot]
+        self.param_types = {k: types.get(k, mavlink.MAV_PARAM_TYPE_REAL32) for k in self.params}
+        #: How this autopilot packs integer parameters into PARAM_VALUE's float.
+        self.param_encoding = BYTEWISE if self.ap is PX4 else C_CAST
         for k, v in o.params.items():
             if k not in self.params:
                 raise ValueError(f"unknown parameter {k}; known: {', '.join(sorted(self.params))}")
-            self.params[k] = float(v)
+            try:
+                raw = encode_param(v, self.param_types[k], self.param_encoding)
+            except ValueError as e:
+                raise ValueError(f"parameter {k}: {e}") from None
+            self.params[k] = decode_param(raw, self.param_types[k], self.param_encoding)
         self.scene = scene
         level = scene.max_level if o.level is None else o.level
         grid = scene.occupancy(scene.cell_size, level)
@@ -189,11 +244,11 @@ class SitlVehicle:
             self.intervals.pop(mavlink.MAVLINK_MSG_ID_EKF_STATUS_REPORT)
         self._next: dict[int, float] = {}
         self._next_hb = 0.0
-        address = parse_address(o.connect)
+        address = parse_address(o.connect, any_port=True)
         self.conn = open_link(
             address, source_system=o.system_id, source_component=1, signing_key=o.signing_key
         )
-        self.address = address
+        self.address = bound_address(address, self.conn)  # a port 0 made definite
         self.link = LossyLink(
             self.conn, loss=o.loss, latency=o.latency_ms / 1000.0 / o.speedup, seed=o.seed
         )
@@ -471,8 +526,21 @@ class SitlVehicle:
             pid = m.param_id if isinstance(m.param_id, str) else m.param_id.decode()
             pid = pid.rstrip("\x00")
             if pid in self.params:
-                self.params[pid] = float(m.param_value)
+                self._set_param(pid, value_bytes(m))
                 self._send_param(pid)
+
+    def _set_param(self, name: str, raw: bytes) -> None:
+        """PARAM_SET: the value read as the parameter's own type, as the autopilots do (a
+        fraction or an out-of-range value for an integer is refused, the old value kept)."""
+        ptype = self.param_types[name]
+        value = decode_param(raw, ptype, self.param_encoding)
+        try:
+            encode_param(value, ptype, self.param_encoding)
+        except ValueError as e:
+            self.statustext(4, f"Param {name}: {e}"[:50])
+            return
+        self.params[name] = value
+        self.event("param_set", name=name, value=value)
 
     def _mode_request(self, custom_mode: int) -> bool:
         for name in self.ap.modes:
@@ -658,15 +726,12 @@ class SitlVehicle:
         if name not in self.params:
             return
         names = list(self.params)
-        self.send(
-            self.conn.mav.param_value_encode(
-                name.encode(),
-                float(self.params[name]),
-                mavlink.MAV_PARAM_TYPE_REAL32,
-                len(names),
-                names.index(name),
-            )
+        ptype = self.param_types[name]
+        raw = encode_param(self.params[name], ptype, self.param_encoding)
+        msg = self.conn.mav.param_value_encode(
+            name.encode(), 0.0, ptype, len(names), names.index(name)
         )
+        self.send(param_message(msg, raw))
 
     def telemetry(self) -> None:
         """Send what is due at the current simulated time."""
@@ -785,7 +850,17 @@ class SitlVehicle:
         if msg_id == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
             major, minor = (4, 7) if self.ap is ARDUPILOT else (1, 15)
             version = (major << 24) | (minor << 16) | 255
-            caps = 4 | 128 | 256 | 8192  # MISSION_FLOAT, SET_POSITION_TARGET_LOCAL_NED, ...
+            caps = (
+                mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+                | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+                | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
+                | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+                | (
+                    mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+                    if self.param_encoding == BYTEWISE
+                    else mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
+                )
+            )
             return mav.autopilot_version_encode(
                 caps, version, 0, 0, 0, list(b"mfrlsitl"), [0] * 8, [0] * 8, 0, 0, 1
             )

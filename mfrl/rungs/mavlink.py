@@ -52,6 +52,7 @@ import numpy as np
 
 from mfrl.config import RungConfig
 from mfrl.core import ACTIONS, MOVES, Transition
+from mfrl.errors import ConfigError
 from mfrl.mavlink.client import (
     IN_AIR,
     ON_GROUND,
@@ -70,14 +71,14 @@ from mfrl.mavlink.errors import (
 )
 from mfrl.mavlink.frames import beam_world_direction, rotation_of
 from mfrl.mavlink.protocol import mavlink
-from mfrl.mavlink.safety import Carrot, SafetyGate
+from mfrl.mavlink.safety import Carrot, Fence, SafetyGate
 from mfrl.mavlink.settings import FlightSettings, flight_settings
 from mfrl.rungs.base import Rung
 from mfrl.rungs.moves import beam_toward, default_safety_distance, neighbour, obstacle_ahead
 from mfrl.world.grid import OccupancyGrid
 from mfrl.world.scene import Scene
 
-__all__ = ["ARRIVAL_FRACTION", "ARRIVAL_SPEED", "MavlinkRung"]
+__all__ = ["ARRIVAL_FRACTION", "ARRIVAL_SPEED", "MavlinkRung", "check_route", "prepare"]
 
 log = logging.getLogger("mfrl.mavlink")
 
@@ -148,6 +149,7 @@ class MavlinkRung(Rung):
         inside = np.array([self.fence.contains(x, y) for x, y in centres]).reshape(self.grid.shape)
         self._outside_fence = ~inside
         self._arena = OccupancyGrid.empty(scene.bounds, c).blocked
+        check_route(scene, self.grid, self.fence)  # before any link: nothing arms for nothing
         self._pending: tuple[int, int] | None = start_cell  # type: ignore[assignment]
         self._observed = np.array(start)
         self._dry_position = np.array(start)
@@ -236,11 +238,12 @@ class MavlinkRung(Rung):
         err = LinkLostError(
             f"link to {client.peer} lost: no heartbeat for {lost_for:.1f} s "
             f"(link_loss_timeout {s.link_loss_timeout:g} s); setpoints stopped; the link {back}; "
-            f"{outcome}. The run log is intact: continue with `mfrl run --resume RUN_DIR`",
+            f"{outcome}",
             detected_at=client.lost_at,
             returned_at=client.returned_at,
             last_setpoint_at=client.last_setpoint_wall or None,
             failsafe=state,
+            resumable=True,
         )
         self._dead = err
         self.close()
@@ -265,13 +268,14 @@ class MavlinkRung(Rung):
         assert ap is not None
         lp = client.local_position()
         x, y, alt = self.anchor.to_scene(lp.x, lp.y, lp.z)
+        landing = client.in_mode("land")  # a failsafe's LAND is never taken over
         in_air = client.armed and client.landed_state in (IN_AIR, 0) and alt > 0.3
-        if in_air and self.fence.contains(x, y, alt):
+        if in_air and not landing and self.fence.contains(x, y, alt):
             log.warning("%s is in the air (%s): taking it over", client.peer, client.mode)
             self._start_guided(client)
             return
         # landing (after a failsafe) or in the air outside the fence: let it land first
-        busy = client.armed and client.landed_state not in (0, ON_GROUND)
+        busy = client.armed and (landing or client.landed_state not in (0, ON_GROUND))
         if busy and not client.wait(
             lambda: client.landed_state == ON_GROUND or not client.armed, 120.0, vehicle_time=True
         ):
@@ -489,23 +493,7 @@ class MavlinkRung(Rung):
         return True
 
     def _path(self, start: tuple[int, int], goal: tuple[int, int]) -> list[tuple[int, int]]:
-        prev: dict[tuple[int, int], tuple[int, int] | None] = {start: None}
-        queue = deque([start])
-        while queue:
-            cell = queue.popleft()
-            if cell == goal:
-                break
-            for dx, dy in MOVES:
-                nxt = (cell[0] + dx, cell[1] + dy)
-                if nxt not in prev and self._may_end_in(nxt):
-                    prev[nxt] = cell
-                    queue.append(nxt)
-        if goal not in prev:
-            return [start]
-        path = [goal]
-        while prev[path[-1]] is not None:
-            path.append(prev[path[-1]])  # type: ignore[arg-type]
-        return path[::-1]
+        return _bfs(start, goal, self._may_end_in) or [start]
 
     # --- the safety layer --------------------------------------------------------------------
     def _guard(
@@ -615,6 +603,61 @@ class MavlinkRung(Rung):
             f"N {b[0]:.2f} E {b[1]:.2f}, D {b[2]:.2f} (scene ({start[0]:g}, {start[1]:g}) -> "
             f"({end[0]:g}, {end[1]:g})), {self.speed:g} m/s"
         )
+
+
+def check_route(scene: Scene, grid: OccupancyGrid, fence: Fence) -> None:
+    """Raise :class:`~mfrl.errors.ConfigError` (key ``fence``) unless the start, the goal and a
+    shortest path of free cells between them lie inside the fence: learning could not reach the
+    goal otherwise, and would fly its whole budget against the fence."""
+    arena = OccupancyGrid.empty(scene.bounds, grid.cell_size).blocked
+
+    def allowed(cell: tuple[int, int], *, fenced: bool) -> bool:
+        if not grid.in_bounds(cell) or arena[cell] or grid.blocked[cell]:
+            return False
+        return not fenced or fence.contains(*grid.centre(cell))
+
+    start, goal = grid.cell_of(scene.start), grid.cell_of(scene.goal)
+    for what, cell in (("start", start), ("goal", goal)):
+        if not fence.contains(*grid.centre(cell)):
+            x, y = grid.centre(cell)
+            raise ConfigError(
+                "fence",
+                f"the {what} cell centre ({x:g}, {y:g}) lies outside the fence {fence}: "
+                "widen the fence or move the scene's " + what,
+            )
+    if _bfs(start, goal, lambda c: allowed(c, fenced=True)) is not None:
+        return
+    path = _bfs(start, goal, lambda c: allowed(c, fenced=False))
+    where = ""
+    if path is not None:
+        x, y = grid.centre(next(c for c in path if not allowed(c, fenced=True)))
+        where = f" (the shortest path leaves it at ({x:g}, {y:g}))"
+    raise ConfigError(
+        "fence",
+        f"no path of free cells from the start to the goal stays inside the fence {fence}"
+        f"{where}: widen the fence",
+    )
+
+
+def _bfs(
+    start: tuple[int, int], goal: tuple[int, int], allowed: Callable[[tuple[int, int]], bool]
+) -> list[tuple[int, int]] | None:
+    """A shortest four-connected path of ``allowed`` cells, or None."""
+    prev: dict[tuple[int, int], tuple[int, int] | None] = {start: None}
+    queue = deque([start])
+    while queue:
+        cell = queue.popleft()
+        if cell == goal:
+            path = [goal]
+            while prev[path[-1]] is not None:
+                path.append(prev[path[-1]])  # type: ignore[arg-type]
+            return path[::-1]
+        for dx, dy in MOVES:
+            nxt = (cell[0] + dx, cell[1] + dy)
+            if nxt not in prev and allowed(nxt):
+                prev[nxt] = cell
+                queue.append(nxt)
+    return None
 
 
 def prepare(client: VehicleClient, timeout: float) -> None:

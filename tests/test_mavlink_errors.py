@@ -2,14 +2,19 @@
 
 from __future__ import annotations
 
-import socket
 import threading
-import time
 
 import pytest
 from click.testing import CliRunner
 from pymavlink import mavutil
-from test_mavlink_support import free_port, load_small, sitl_thread, small_scene
+from test_mavlink_support import (
+    listening_client,
+    load_small,
+    peer_of,
+    refusing_tcp_port,
+    sitl_thread,
+    small_scene,
+)
 
 from mfrl.cli import main
 from mfrl.config import Config, RungConfig
@@ -26,12 +31,13 @@ from mfrl.mavlink.errors import (
 from mfrl.mavlink.protocol import mavlink
 from mfrl.rungs.mavlink import MavlinkRung, prepare
 
+pytestmark = pytest.mark.timeout(180)
+
 
 def test_arming_without_consent_is_refused_with_a_clear_message(tmp_path):
     scene = load_small(tmp_path)
-    port = free_port(socket.SOCK_DGRAM)
-    with sitl_thread(scene, f"udpout:127.0.0.1:{port}") as vehicle:
-        rung = MavlinkRung(scene, RungConfig(connect=f"udpin:127.0.0.1:{port}"))
+    with sitl_thread(scene) as vehicle:
+        rung = MavlinkRung(scene, RungConfig(connect=peer_of(vehicle.address)))
         assert not rung.dry_run  # loopback: a live run, so consent is what stops it
         with pytest.raises(ConsentError, match=r"refusing to arm .*--allow-real-vehicle"):
             rung.step(0)
@@ -43,10 +49,9 @@ def test_arming_without_consent_is_refused_with_a_clear_message(tmp_path):
 
 def test_a_refused_command_names_the_vehicle_and_quotes_its_statustext(tmp_path):
     scene = load_small(tmp_path)
-    port = free_port(socket.SOCK_DGRAM)
-    with sitl_thread(scene, f"udpout:127.0.0.1:{port}"):
+    with sitl_thread(scene) as vehicle:
         opts = ClientOptions(allow_arming=True, command_timeout=0.5, command_retries=3)
-        client = VehicleClient(f"udpin:127.0.0.1:{port}", opts)
+        client = VehicleClient(peer_of(vehicle.address), opts)
         try:
             prepare(client, 10)  # heartbeat, message rates, the EKF's position
             with pytest.raises(CommandRefusedError, match=r"refused the take-off.*not armed"):
@@ -59,22 +64,18 @@ def test_a_refused_command_names_the_vehicle_and_quotes_its_statustext(tmp_path)
 
 
 def _silent_peer(port: int, stop: threading.Event) -> None:
-    """A vehicle that sends heartbeats and never answers anything."""
+    """A vehicle that sends heartbeats (20 a second) and never answers anything."""
     conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=1)
-    while not stop.is_set():
+    while not stop.wait(0.05):
         conn.mav.heartbeat_send(mavlink.MAV_TYPE_QUADROTOR, 3, 0, 4, 3)
-        time.sleep(0.05)
     conn.close()
 
 
 def test_an_unanswered_command_times_out_with_a_clear_error():
-    port = free_port(socket.SOCK_DGRAM)
+    client = listening_client(ClientOptions(command_timeout=0.3, command_retries=2))
     stop = threading.Event()
-    peer = threading.Thread(target=_silent_peer, args=(port, stop), daemon=True)
+    peer = threading.Thread(target=_silent_peer, args=(client.address.port, stop), daemon=True)
     peer.start()
-    client = VehicleClient(
-        f"udpin:127.0.0.1:{port}", ClientOptions(command_timeout=0.3, command_retries=2)
-    )
     try:
         client.wait_heartbeat(5)
         with pytest.raises(CommandTimeoutError, match=r"did not acknowledge .*after 2 attempts"):
@@ -98,8 +99,7 @@ def _takeoff_peer(port: int, stop: threading.Event, climbs: bool) -> None:
         m = conn.recv_match(type="COMMAND_LONG", blocking=True, timeout=0.05)
         if m is not None and m.command == mavlink.MAV_CMD_NAV_TAKEOFF and m.confirmation > 0:
             conn.mav.command_ack_send(m.command, mavlink.MAV_RESULT_FAILED)
-            time.sleep(0.1)  # the state report comes after the refusal
-            climbing = climbs
+            climbing = climbs  # the state report follows the refusal
         if climbing:
             conn.mav.extended_sys_state_send(0, mavlink.MAV_LANDED_STATE_TAKEOFF)
     conn.close()
@@ -107,12 +107,12 @@ def _takeoff_peer(port: int, stop: threading.Event, climbs: bool) -> None:
 
 @pytest.mark.parametrize("climbs", [True, False])
 def test_a_refused_repeat_of_a_command_that_took_effect_is_success(climbs):
-    port = free_port(socket.SOCK_DGRAM)
+    opts = ClientOptions(allow_arming=True, command_timeout=0.4, command_retries=3)
+    client = listening_client(opts)
     stop = threading.Event()
+    port = client.address.port
     peer = threading.Thread(target=_takeoff_peer, args=(port, stop, climbs), daemon=True)
     peer.start()
-    opts = ClientOptions(allow_arming=True, command_timeout=0.4, command_retries=3)
-    client = VehicleClient(f"udpin:127.0.0.1:{port}", opts)
     try:
         client.wait_heartbeat(5)
         if climbs:
@@ -127,9 +127,8 @@ def test_a_refused_repeat_of_a_command_that_took_effect_is_success(climbs):
 
 
 def test_no_peer_gives_a_clear_error_naming_it():
-    port = free_port(socket.SOCK_DGRAM)
-    where = f"udpin:127.0.0.1:{port}"
-    client = VehicleClient(where, ClientOptions(connect_timeout=0.5))
+    client = listening_client(ClientOptions(connect_timeout=0.5))
+    port = client.address.port
     try:
         with pytest.raises(
             LinkTimeoutError, match=f"no MAVLink heartbeat from udpin:127.0.0.1:{port}"
@@ -137,8 +136,10 @@ def test_no_peer_gives_a_clear_error_naming_it():
             client.wait_heartbeat()
     finally:
         client.close()
-    closed = free_port()
-    with pytest.raises(MavlinkError, match=f"cannot open tcp:127.0.0.1:{closed}: .*refused"):
+    with (
+        refusing_tcp_port() as closed,
+        pytest.raises(MavlinkError, match=f"cannot open tcp:127.0.0.1:{closed}: .*refused"),
+    ):
         VehicleClient(f"tcp:127.0.0.1:{closed}", ClientOptions(connect_timeout=0.3))
 
 
@@ -155,16 +156,15 @@ def test_bad_mavlink_settings_name_their_key():
 
 def test_fly_dry_run_prints_the_checklist_and_what_it_would_send_but_sends_none(tmp_path):
     scene_path = small_scene(tmp_path)
-    port = free_port(socket.SOCK_DGRAM)
     config = tmp_path / "fly.toml"
     config.write_text("max_samples = 300\nmax_episode_steps = 40\n[eval]\nepisodes = 1\n")
-    with sitl_thread(load_small(tmp_path), f"udpout:127.0.0.1:{port}") as vehicle:
+    with sitl_thread(load_small(tmp_path)) as vehicle:
         result = CliRunner().invoke(
             main,
             [
                 "fly",
                 "--connect",
-                f"udpin:127.0.0.1:{port}",
+                peer_of(vehicle.address),
                 "--config",
                 str(config),
                 "--scene",
@@ -194,11 +194,10 @@ def test_fly_dry_run_prints_the_checklist_and_what_it_would_send_but_sends_none(
 
 def test_fly_on_loopback_without_consent_stops_after_the_checklist(tmp_path):
     scene_path = small_scene(tmp_path)
-    port = free_port(socket.SOCK_DGRAM)
-    with sitl_thread(load_small(tmp_path), f"udpout:127.0.0.1:{port}") as vehicle:
+    with sitl_thread(load_small(tmp_path)) as vehicle:
         result = CliRunner().invoke(
             main,
-            ["fly", "--connect", f"udpin:127.0.0.1:{port}", "--scene", str(scene_path), "--quiet"],
+            ["fly", "--connect", peer_of(vehicle.address), "--scene", str(scene_path), "--quiet"],
         )
         assert not vehicle.armed
     assert result.exit_code == 2
@@ -207,9 +206,8 @@ def test_fly_on_loopback_without_consent_stops_after_the_checklist(tmp_path):
 
 def test_ctrl_c_in_a_step_lands_the_vehicle(tmp_path, monkeypatch):
     scene = load_small(tmp_path)
-    port = free_port(socket.SOCK_DGRAM)
-    with sitl_thread(scene, f"udpout:127.0.0.1:{port}") as vehicle:
-        rung = MavlinkRung(scene, RungConfig(connect=f"udpin:127.0.0.1:{port}", allow_arming=True))
+    with sitl_thread(scene) as vehicle:
+        rung = MavlinkRung(scene, RungConfig(connect=peer_of(vehicle.address), allow_arming=True))
         rung.step(0)  # airborne, one cell north
         assert vehicle.armed and not vehicle.landed
 
@@ -225,9 +223,8 @@ def test_ctrl_c_in_a_step_lands_the_vehicle(tmp_path, monkeypatch):
 
 def test_a_pilot_taking_over_stops_the_rung_without_landing(tmp_path):
     scene = load_small(tmp_path)
-    port = free_port(socket.SOCK_DGRAM)
-    with sitl_thread(scene, f"udpout:127.0.0.1:{port}") as vehicle:
-        rung = MavlinkRung(scene, RungConfig(connect=f"udpin:127.0.0.1:{port}", allow_arming=True))
+    with sitl_thread(scene) as vehicle:
+        rung = MavlinkRung(scene, RungConfig(connect=peer_of(vehicle.address), allow_arming=True))
         rung.step(0)
         vehicle.command(mavlink.MAV_CMD_DO_SET_MODE, (1, 5, 0, 0, 0, 0, 0))  # RC: LOITER
         with pytest.raises(VehicleError, match=r"left guided flight.*hold"):

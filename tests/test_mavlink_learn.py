@@ -2,19 +2,22 @@
 
 from __future__ import annotations
 
-import socket
 import time
 
-from test_mavlink_support import SitlProcess, fly_config, free_port, small_scene
+import pytest
+from test_mavlink_support import UDP_ANY, SitlProcess, fly_config, small_scene
 
 from mfrl.run import execute, prepare
 from mfrl.runlog import read_samples
 
+pytestmark = pytest.mark.timeout(600)
 
-def _learn(tmp_path, sitl_connect: str, connect: str, *sitl_args: str, **top):
+
+def _learn(tmp_path, *sitl_args: str, sitl_connect: str | None = None, **top):
     scene = small_scene(tmp_path)
-    with SitlProcess(scene, sitl_connect, tmp_path / "sitl.jsonl", *sitl_args) as sitl:
-        cfg, run_dir = prepare(fly_config(scene, connect, **top), tmp_path / "run")
+    options = {} if sitl_connect is None else {"connect": sitl_connect}
+    with SitlProcess(scene, tmp_path / "sitl.jsonl", *sitl_args, **options) as sitl:
+        cfg, run_dir = prepare(fly_config(scene, sitl.peer, **top), tmp_path / "run")
         t0 = time.monotonic()
         summary = execute(cfg, run_dir, plots=False)
         wall = time.monotonic() - t0
@@ -36,15 +39,7 @@ def _flew(events: list[dict]) -> None:
 
 
 def test_gp_mfrl_learns_on_the_vehicle_and_its_policy_reaches_the_goal(tmp_path):
-    port = free_port()
-    summary, samples, events = _learn(
-        tmp_path,
-        f"tcpin:127.0.0.1:{port}",
-        f"tcp:127.0.0.1:{port}",
-        "--heading",
-        "30",
-        heading_deg=30.0,
-    )
+    summary, samples, events = _learn(tmp_path, "--heading", "30", heading_deg=30.0)
     assert summary["converged"]
     assert summary["samples_per_rung"][2] >= 10  # the agent climbed to the vehicle and learned
     assert summary["eval"]["success_rate"] == 1.0  # greedy policy flown on the vehicle
@@ -56,15 +51,13 @@ def test_gp_mfrl_learns_on_the_vehicle_and_its_policy_reaches_the_goal(tmp_path)
 
 
 def test_learning_completes_with_20_percent_packet_loss_each_way(tmp_path):
-    port = free_port(socket.SOCK_DGRAM)
     summary, _, events = _learn(
         tmp_path,
-        f"udpout:127.0.0.1:{port}",
-        f"udpin:127.0.0.1:{port}",
         "--loss",
         "0.2",
         "--latency",
         "100",
+        sitl_connect=UDP_ANY,
         command_retries=10,
         # 20x speed-up: 0.3 wall s is 6 s of vehicle time, inside the 10 s the vehicle waits
         # armed on the ground for a take-off (1 s wall would be 20 s, a disarm per lost command)

@@ -6,7 +6,14 @@ import socket
 
 import numpy as np
 import pytest
-from test_mavlink_support import WireTap, free_port, load_small, sitl_thread
+from test_mavlink_support import (
+    TCP_ANY,
+    WireTap,
+    listening_client,
+    load_small,
+    peer_of,
+    sitl_thread,
+)
 
 from mfrl.config import RungConfig
 from mfrl.core import ACTION_NAMES
@@ -16,6 +23,7 @@ from mfrl.mavlink.protocol import MASK_POSITION, MASK_VELOCITY, PX4, mavlink
 from mfrl.rungs.mavlink import MavlinkRung, prepare
 
 N, S, E, W = (ACTION_NAMES.index(a) for a in "NSEW")
+pytestmark = pytest.mark.timeout(180)
 
 
 @pytest.fixture
@@ -23,10 +31,13 @@ def scene(tmp_path):
     return load_small(tmp_path)
 
 
-def _client(port: int, **opts) -> VehicleClient:
-    client = VehicleClient(
-        f"udpin:127.0.0.1:{port}", ClientOptions(allow_arming=True, command_timeout=0.5, **opts)
-    )
+def _options(**opts) -> ClientOptions:
+    return ClientOptions(allow_arming=True, command_timeout=0.5, **opts)
+
+
+def _client(vehicle, **opts) -> VehicleClient:
+    """A prepared client of ``vehicle`` (which listens)."""
+    client = VehicleClient(peer_of(vehicle.address), _options(**opts))
     prepare(client, 10.0)
     return client
 
@@ -48,11 +59,11 @@ def _take_off(client: VehicleClient, altitude: float = 1.0) -> None:
 
 
 def test_ardupilot_guided_rules(scene):
-    port = free_port(socket.SOCK_DGRAM)
     params = {"FENCE_ENABLE": 1, "FENCE_RADIUS": 3, "FS_GCS_ENABLE": 5}
-    with sitl_thread(scene, f"udpout:127.0.0.1:{port}", params=params) as v:
-        client = _client(port)
+    client = listening_client(_options())  # the vehicle sends to us, as PX4 SITL does
+    with sitl_thread(scene, f"udpout:127.0.0.1:{client.address.port}", params=params) as v:
         try:
+            prepare(client, 10.0)
             assert client.heartbeat.autopilot == 3 and client.mode == "stabilize"
             # armed without a take-off: disarms after 10 s
             client.set_mode("guided")
@@ -93,9 +104,8 @@ def test_ardupilot_guided_rules(scene):
 
 
 def test_px4_offboard_needs_a_setpoint_stream_and_the_rung_flies_it(scene):
-    port = free_port(socket.SOCK_DGRAM)
-    with sitl_thread(scene, f"udpout:127.0.0.1:{port}", autopilot="px4", speedup=5) as v:
-        client = _client(port)
+    with sitl_thread(scene, autopilot="px4", speedup=5) as v:
+        client = _client(v)
         try:
             assert client.autopilot is PX4
             assert client.heartbeat.custom_mode == (4 << 16) | (3 << 24)  # AUTO.LOITER
@@ -103,7 +113,7 @@ def test_px4_offboard_needs_a_setpoint_stream_and_the_rung_flies_it(scene):
                 client.set_mode("guided")  # OFFBOARD without a setpoint stream
         finally:
             client.close()
-        rung = MavlinkRung(scene, RungConfig(connect=f"udpin:127.0.0.1:{port}", allow_arming=True))
+        rung = MavlinkRung(scene, RungConfig(connect=peer_of(v.address), allow_arming=True))
         try:
             for action, target in ((N, (-2.0, -1.0)), (E, (-1.0, -1.0)), (S, (-1.0, -2.0))):
                 tr = rung.step(action)
@@ -124,9 +134,8 @@ def test_signed_link(scene, tmp_path):
 
     key = load_signing_key(key_file)
     assert len(key) == 32 and load_signing_key(key_file) == key
-    port = free_port(socket.SOCK_DGRAM)
-    with sitl_thread(scene, f"udpout:127.0.0.1:{port}", signing_key=key):
-        client = _client(port, signing_key=key)
+    with sitl_thread(scene, signing_key=key) as v:
+        client = _client(v, signing_key=key)
         tap = WireTap(client.conn)
         try:
             client.set_mode("guided")
@@ -134,10 +143,9 @@ def test_signed_link(scene, tmp_path):
             assert tap.sent and all(m.get_header().incompat_flags & 1 for _, m in tap.sent)
         finally:
             client.close()
-    port = free_port(socket.SOCK_DGRAM)
-    with sitl_thread(scene, f"udpout:127.0.0.1:{port}"):  # an unsigned vehicle is not heard
+    with sitl_thread(scene) as v:  # an unsigned vehicle is not heard
         client = VehicleClient(
-            f"udpin:127.0.0.1:{port}", ClientOptions(signing_key=key, connect_timeout=1.0)
+            peer_of(v.address), ClientOptions(signing_key=key, connect_timeout=1.0)
         )
         try:
             with pytest.raises(LinkTimeoutError):
@@ -147,9 +155,8 @@ def test_signed_link(scene, tmp_path):
 
 
 def test_landing_reports_landed_state_and_disarms(scene):
-    port = free_port(socket.SOCK_DGRAM)
-    with sitl_thread(scene, f"udpout:127.0.0.1:{port}") as v:
-        client = _client(port)
+    with sitl_thread(scene, TCP_ANY) as v:
+        client = _client(v)
         try:
             assert client.landed_state == ON_GROUND
             _take_off(client)
@@ -159,3 +166,24 @@ def test_landing_reports_landed_state_and_disarms(scene):
             assert not v.crashed and v.landed
         finally:
             client.close()
+
+
+def test_a_client_after_garbage_from_another_gets_its_first_commands_answered(scene):
+    # one TCP client sends the start of a MAVLink 2 frame that claims 255 payload bytes and a
+    # signature, and leaves; the next one's first DO_SET_MODE and ARM must each be answered
+    garbage = bytes([0xFD, 255, 0x01, 0, 0, 0, 0, 0, 0])
+    with sitl_thread(scene, TCP_ANY) as v:
+        port = v.address.port
+        with socket.create_connection(("127.0.0.1", port)) as first:
+            first.sendall(garbage)
+        opts = ClientOptions(allow_arming=True, command_timeout=5.0, command_retries=1)
+        client = VehicleClient(f"tcp:127.0.0.1:{port}", opts)  # one attempt per command
+        try:
+            client.wait_heartbeat(20)
+            client.set_mode("guided")  # the client's first command
+            client.wait_position(20)
+            client.arm()
+            assert v.armed and v.mode == "guided"
+        finally:
+            client.close()
+        assert v.conn.clients == 2

@@ -1,11 +1,16 @@
-"""Shared pieces of the mavlink tests: a small scene, free ports, ``mfrl sitl`` as a subprocess or
-a thread, and a tap on the wire. Everything stays on loopback."""
+"""Shared pieces of the mavlink tests: a small scene, ``mfrl sitl`` as a subprocess or a thread,
+and a tap on the wire. Everything stays on loopback.
+
+No test picks a port and hopes it stays free: the side that listens binds port 0 and the other
+side connects to the port it got (``mfrl sitl`` prints it on its first line), and a port that
+must refuse connections is held bound, without listening, for as long as it is needed."""
 
 from __future__ import annotations
 
 import contextlib
 import json
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -16,6 +21,8 @@ from pathlib import Path
 from typing import Any
 
 from mfrl.config import Config, EvalConfig, RungConfig
+from mfrl.mavlink.address import Address, parse_address
+from mfrl.mavlink.client import ClientOptions, VehicleClient
 from mfrl.mavlink.protocol import mavlink
 from mfrl.mavlink.sitl import SitlOptions, SitlVehicle
 from mfrl.world.scene import Scene, load_scene
@@ -45,10 +52,29 @@ def load_small(tmp_path: Path) -> Scene:
     return load_scene(small_scene(tmp_path))
 
 
-def free_port(kind: int = socket.SOCK_STREAM) -> int:
-    with socket.socket(socket.AF_INET, kind) as s:
+#: Where a vehicle under test listens: any free port on loopback.
+UDP_ANY, TCP_ANY = "udpin:127.0.0.1:0", "tcpin:127.0.0.1:0"
+
+
+def peer_of(address: Address) -> str:
+    """The learner's connection string for a vehicle listening at ``address``."""
+    scheme = {"udpin": "udpout", "tcpin": "tcp"}[address.scheme]
+    return f"{scheme}:{address.host}:{address.port}"
+
+
+def listening_client(options: ClientOptions | None = None) -> VehicleClient:
+    """A client listening on a free UDP port (``client.address.port``), as a GCS waits for PX4
+    SITL: start the vehicle (``udpout:``) after it."""
+    return VehicleClient(Address("udpin", host="127.0.0.1", port=0), options)
+
+
+@contextlib.contextmanager
+def refusing_tcp_port() -> Iterator[int]:
+    """A loopback TCP port that refuses connections while the block runs (bound, not listening,
+    so no one else can take it)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
         s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+        yield s.getsockname()[1]
 
 
 def fly_config(scene: Path, connect: str, **top: Any) -> Config:
@@ -65,15 +91,35 @@ def fly_config(scene: Path, connect: str, **top: Any) -> Config:
 
 
 class SitlProcess:
-    """``mfrl sitl`` in a subprocess (started and stopped by the test)."""
+    """``mfrl sitl`` in a subprocess (started and stopped by the test), listening on a free port:
+    :attr:`address` is where, :attr:`peer` the learner's connection string."""
 
-    def __init__(self, scene: Path, connect: str, log: Path, *args: str, speedup: float = 20.0):
+    def __init__(
+        self, scene: Path, log: Path, *args: str, connect: str = TCP_ANY, speedup: float = 20.0
+    ):
         self.log = log
         cmd = [sys.executable, "-m", "mfrl.cli", "sitl", "--scene", str(scene)]
         cmd += ["--connect", connect, "--speedup", str(speedup), "--log", str(log), *args]
         self.proc = subprocess.Popen(
             cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
         )
+        try:
+            self.address = self._bound_address()
+        except BaseException:
+            self.stop()
+            raise
+        self.peer = peer_of(self.address)
+
+    def _bound_address(self) -> Address:
+        """The address its first line names (blocks until it is printed)."""
+        assert self.proc.stdout is not None
+        seen = []
+        for line in self.proc.stdout:
+            seen.append(line)
+            m = re.search(r" on ((?:udpin|tcpin):\S+:\d+); ", line)
+            if m:
+                return parse_address(m.group(1))
+        raise RuntimeError(f"mfrl sitl did not start:\n{''.join(seen)}")
 
     def toggle_cut(self) -> None:
         os.kill(self.proc.pid, signal.SIGUSR1)
@@ -102,8 +148,9 @@ class SitlProcess:
 
 
 @contextlib.contextmanager
-def sitl_thread(scene: Scene, connect: str, **options: Any) -> Iterator[SitlVehicle]:
-    """``mfrl sitl``'s vehicle served by a thread of the test process."""
+def sitl_thread(scene: Scene, connect: str = UDP_ANY, **options: Any) -> Iterator[SitlVehicle]:
+    """``mfrl sitl``'s vehicle served by a thread of the test process (by default listening on a
+    free UDP port: connect with ``peer_of(vehicle.address)``)."""
     options.setdefault("speedup", 20.0)
     vehicle = SitlVehicle(scene, SitlOptions(connect=connect, **options))
     vehicle.start()

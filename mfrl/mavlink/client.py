@@ -219,12 +219,14 @@ class VehicleClient:
             next_hb = last_hb + 1.0 / (self.opt.heartbeat_rate * rate)
             next_sp = last_sp + 1.0 / (self.opt.setpoint_rate * rate)
             deadline = min(next_hb, next_sp if self._streaming else next_hb, now + 0.02)
+            drained = False  # everything received so far has been handled
             try:
                 self.conn.select(max(0.0, deadline - now))
                 got = 0
                 while True:  # drain, but never past the next send
                     m = self.conn.recv_msg()
                     if m is None:
+                        drained = True
                         break
                     self._handle(m)
                     got += 1
@@ -235,12 +237,15 @@ class VehicleClient:
                         self._cond.notify_all()
             except Exception as e:  # a broken socket: the link-loss check takes over
                 log.debug("receive error on %s: %s", self.address, e)
+                drained = True
                 time.sleep(0.02)
             if getattr(self.conn, "closed_by_peer", False):
                 self._reconnect_tcp()
             now = time.monotonic()
             with self._cond:
-                self._check_link()  # first: a lost link sends no further setpoint
+                # first: a lost link sends no further setpoint; but a late thread (a loaded
+                # machine) reads what waits before it calls the link lost
+                self._check_link(drained)
                 rate = self.clock.rate
                 if now - last_hb >= 1.0 / (self.opt.heartbeat_rate * rate):
                     self._send_heartbeat()
@@ -366,11 +371,17 @@ class VehicleClient:
         self.sent_setpoints += 1
         self.last_setpoint_wall = time.monotonic()
 
-    def _check_link(self) -> None:
+    def _check_link(self, drained: bool = True) -> None:
+        """Declare the link lost after ``link_loss_timeout`` without a vehicle heartbeat, once
+        nothing received waits unread (``drained``), or at twice the timeout regardless (a
+        flood of other messages)."""
         if self.link_lost or self.heartbeat is None:
             return
         now = time.monotonic()
-        if now - self.heartbeat_wall > self.opt.link_loss_timeout:
+        silent = now - self.heartbeat_wall
+        if silent > self.opt.link_loss_timeout and (
+            drained or silent > 2 * self.opt.link_loss_timeout
+        ):
             self.link_lost = True
             self.lost_at = now
             self._streaming = False

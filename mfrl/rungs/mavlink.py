@@ -25,9 +25,15 @@ observed next state is where the vehicle is then (``LOCAL_POSITION_NED``).
   (altitude above mean sea level), a second of setpoints, OFFBOARD. Arming needs
   ``allow_arming`` (the user's consent). A vehicle already in the air inside the fence is taken
   over where it is.
+* **The fence must hold the route.** Before it connects, the rung checks that the start, the
+  goal and a shortest path of free cells between them lie inside the fence
+  (:func:`check_route`), so it never flies a budget the goal cannot be reached in.
 * **Failsafes.** A lost link raises :class:`~mfrl.mavlink.errors.LinkLostError` once the vehicle
   was commanded to land (or hold) after the link came back, or after ``link_return_timeout``.
-  Any other exception in a step (Ctrl-C included) lands the vehicle and is re-raised. The run log
+  Any other exception in a step (Ctrl-C included) lands the vehicle and is re-raised. A vehicle
+  taken out of our guided flight (a pilot's mode switch, a failsafe, a crash), during a move or
+  between moves, is let go: no more setpoints, never taken back, a
+  :class:`~mfrl.mavlink.errors.VehicleError`. A vehicle in LAND is never taken over. The run log
   only ever holds complete samples, so ``mfrl run --resume`` continues.
 * **Dry run.** Nothing that arms or moves the vehicle is sent: each move is checked as if flown
   (fence, speed limit) and printed, and the vehicle is assumed to reach the target cell.
@@ -260,7 +266,9 @@ class MavlinkRung(Rung):
 
     # --- getting airborne ----------------------------------------------------------------------
     def _ensure_flying(self, client: VehicleClient) -> None:
-        if client.streaming and client.armed and client.in_mode("guided"):
+        if client.streaming:  # we fly it: still in our guided flight, or someone took it
+            if not (client.armed and client.in_mode("guided")):
+                self._let_go(client, "between moves")
             return
         if not self.settings.allow_arming:
             client.arm()  # raises ConsentError naming how to consent
@@ -377,17 +385,21 @@ class MavlinkRung(Rung):
         arrived = client.wait(finished, timeout, vehicle_time=True)
         self._observe(client)
         if not (client.armed and client.in_mode("guided")):
-            # a pilot, a failsafe or a crash took the vehicle out of our hands: let go
-            client.stop_stream()
-            client.flew = False  # not ours to land any more
-            self._override = True
-            texts = client.recent_statustext(self._said)
-            said = f'; it said: "{texts[-1]}"' if texts else ""
-            raise VehicleError(
-                f"{client.peer} left guided flight during a move ({client.describe_state()}){said};"
-                " the rung stopped sending and leaves the vehicle to whoever has it"
-            )
+            self._let_go(client, "during a move")
         return tripped, not arrived
+
+    def _let_go(self, client: VehicleClient, when: str) -> None:
+        """A pilot, a failsafe or a crash took the vehicle out of our guided flight: stop
+        sending, never take it back, and raise :class:`VehicleError`."""
+        client.stop_stream()
+        client.flew = False  # not ours to land any more
+        self._override = True
+        texts = client.recent_statustext(self._said)
+        said = f'; it said: "{texts[-1]}"' if texts else ""
+        raise VehicleError(
+            f"{client.peer} left guided flight {when} ({client.describe_state()}){said}; the "
+            "rung stopped sending and leaves the vehicle to whoever has it"
+        )
 
     def _settle(self, client: VehicleClient) -> np.ndarray:
         here = self._observe(client)

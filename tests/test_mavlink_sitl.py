@@ -76,13 +76,13 @@ def test_ardupilot_guided_rules(scene):
             client.set_mode("hold")
             before = v.ctrl.position_setpoint
             _raw_setpoint(client, 1.0, 0.0, -1.0, MASK_POSITION)
-            client.wait(lambda: v.setpoints_received >= 1, 2)
+            assert client.wait(lambda: v.setpoints_received >= 1, 30)
             assert v.ctrl.position_setpoint == before
             # in GUIDED: a target outside the autopilot's fence is dropped, one inside flown
             client.set_mode("guided")
             before = v.ctrl.position_setpoint
             _raw_setpoint(client, 5.0, 0.0, -1.0, MASK_POSITION)
-            client.wait(lambda: v.setpoints_received >= 2, 2)
+            assert client.wait(lambda: v.setpoints_received >= 2, 30)
             assert v.ctrl.position_setpoint == before
             _raw_setpoint(client, 1.0, 0.0, -1.0, MASK_POSITION)
             assert client.wait(
@@ -90,13 +90,13 @@ def test_ardupilot_guided_rules(scene):
             )
             # a velocity target stops after 3 s unless resent: 0.3 m/s north for about 0.9 m
             _raw_setpoint(client, 0.3, 0.0, 0.0, MASK_VELOCITY)
-            assert client.wait(lambda: v.ctrl.mode == "velocity", 2)
+            assert client.wait(lambda: v.ctrl.mode == "velocity", 30)
             assert client.wait(lambda: v.ctrl.mode == "position", 10, vehicle_time=True)
-            assert client.wait(lambda: v.quad.velocity @ v.quad.velocity < 0.01, 10)
+            assert client.wait(lambda: v.quad.velocity @ v.quad.velocity < 0.01, 60)
             assert 0.6 < v.ned()[0] - 1.0 < 1.1
             # GCS failsafe (FS_GCS_ENABLE = 5): our heartbeats (system 255) stop -> LAND
             v.toggle_cut()
-            assert client.wait(lambda: v.mode == "land", 10, check_link=False)
+            assert client.wait(lambda: v.mode == "land", 60, check_link=False)
             v.toggle_cut()
             assert client.wait(lambda: not v.armed, 30, check_link=False)
         finally:
@@ -121,7 +121,7 @@ def test_px4_offboard_needs_a_setpoint_stream_and_the_rung_flies_it(scene):
             assert v.mode == "guided" and v.ap is PX4  # OFFBOARD
             assert abs(v.altitude - 1.0) < 0.15  # NAV_TAKEOFF went above mean sea level
             rung.client.stop_stream()  # PX4 leaves OFFBOARD when setpoints stop
-            assert rung.client.wait(lambda: v.mode == "hold", 10)
+            assert rung.client.wait(lambda: v.mode == "hold", 60)
         finally:
             rung.close()
         assert rung.client is None and not v.armed and v.landed

@@ -257,6 +257,13 @@ def load_signing_key(path: str | Path) -> bytes:
     return hashlib.sha256(text.encode()).digest()
 
 
+#: Bytes the kernel may hold received and unread on a link's socket. Small, so that a reader
+#: slower than its peer (a SITL speed-up on a loaded machine) gets each answer after a bounded
+#: backlog of telemetry: over TCP the sender then waits (``mfrl sitl`` slows its clock), over
+#: UDP the excess is lost. A real vehicle's ~100 messages a second take seconds to fill it.
+RECEIVE_BUFFER = 16 * 1024
+
+
 class _Tcp(mavutil.mavtcp):
     """pymavlink's TCP client: connect attempts bounded by a deadline (a peer that is starting
     up is retried until then), EOF reported in ``closed_by_peer`` instead of printed."""
@@ -269,15 +276,21 @@ class _Tcp(mavutil.mavtcp):
     def do_connect(self) -> None:
         while True:
             left = self.deadline - time.monotonic()
+            sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER)
+            sock.settimeout(max(0.1, min(left, 2.0)))
             try:
-                self.port = socket.create_connection(
-                    self.destination_addr, timeout=max(0.1, min(left, 2.0))
-                )
+                sock.connect(self.destination_addr)
+                self.port = sock
                 break
             except ConnectionRefusedError:
+                sock.close()
                 if left <= 0:
                     raise
                 time.sleep(min(0.2, left))
+            except BaseException:
+                sock.close()
+                raise
         self.port.setblocking(False)
         self.port.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
 
@@ -288,15 +301,30 @@ class _Tcp(mavutil.mavtcp):
         self.closed_by_peer = True
 
 
+#: Bytes the kernel may hold for a client of a TCP server before :attr:`_TcpIn.backlog` grows
+#: (small, as :data:`RECEIVE_BUFFER`: what a slow reader has not read stays little).
+SEND_BUFFER = 8 * 1024
+#: A client's backlog beyond which further packets are dropped, bytes (a saturated link).
+MAX_BACKLOG = 1 << 20
+
+
 class _TcpIn(mavutil.mavtcpin):
-    """pymavlink's TCP server, one client at a time. Each client starts with a fresh parser, so
-    bytes a previous client left half-parsed (garbage, a cut packet) cannot swallow the new
-    client's first packets, and a client that closes its end frees the server for the next at
-    once (pymavlink's waits for a failed write). ``clients`` counts the clients accepted."""
+    """pymavlink's TCP server, one client at a time.
+
+    * Each client starts with a fresh parser, so bytes a previous client left half-parsed
+      (garbage, a cut packet) cannot swallow the new client's first packets, and a client that
+      closes its end frees the server for the next at once (pymavlink waits for a failed write).
+      ``clients`` counts the clients accepted.
+    * Packets go out whole and in order: what the kernel does not take waits in
+      :attr:`backlog` (pymavlink drops the rest of a packet the kernel took in part).
+      ``dropped`` counts packets dropped beyond :data:`MAX_BACKLOG`.
+    """
 
     def __init__(self, device: str, **kwargs: Any):
         super().__init__(device, **kwargs)
         self.clients = 0
+        self.dropped = 0
+        self._pending = bytearray()
 
     def reset_parser(self) -> None:
         mav = self.mav
@@ -310,6 +338,7 @@ class _TcpIn(mavutil.mavtcpin):
             self.port.close()
         self.port = None
         self.fd = self.listen.fileno()
+        self._pending.clear()
         self.reset_parser()
 
     def recv(self, n: int | None = None) -> bytes:
@@ -319,6 +348,8 @@ class _TcpIn(mavutil.mavtcpin):
             except OSError:
                 return b""
             self.port.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            self.port.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, SEND_BUFFER)
+            self.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER)
             self.port.setblocking(False)
             mavutil.set_close_on_exec(self.port.fileno())
             self.fd = self.port.fileno()
@@ -334,6 +365,32 @@ class _TcpIn(mavutil.mavtcpin):
         if not data:  # the client closed its end
             self._drop_client()
         return data
+
+    def write(self, buf: Any) -> None:
+        if self.port is None:
+            return
+        if len(self._pending) > MAX_BACKLOG:
+            self.dropped += 1
+            return
+        self._pending += buf
+        self._send()
+
+    def _send(self) -> None:
+        while self._pending and self.port is not None:
+            try:
+                n = self.port.send(self._pending)
+            except BlockingIOError:
+                return
+            except OSError:  # the client is gone
+                self._drop_client()
+                return
+            del self._pending[:n]
+
+    @property
+    def backlog(self) -> int:
+        """Bytes written for the client that the kernel has not taken yet (after trying)."""
+        self._send()
+        return len(self._pending)
 
 
 def open_link(
@@ -379,6 +436,9 @@ def open_link(
     except Exception as e:  # pyserial raises its own SerialException
         raise MavlinkError(f"cannot open {address}: {e}") from None
     conn.WIRE_PROTOCOL_VERSION = "2.0"
+    sock = getattr(conn, "port", None)
+    if address.scheme in ("udpin", "udpout") and isinstance(sock, socket.socket):
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER)
     if signing_key is not None:
         conn.setup_signing(signing_key, sign_outgoing=True, allow_unsigned_callback=None)
     return conn

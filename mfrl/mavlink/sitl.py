@@ -33,11 +33,16 @@ ones below:
   default as on the autopilots) counts heartbeats from system ``SYSID_MYGCS`` (255) only.
 
 Time is simulated: ``speedup`` simulated seconds pass per wall second, and every period (message
-rates, timeouts, the latency) is in simulated time. ``loss`` and ``latency`` degrade the link
-both ways (:mod:`mfrl.mavlink.lossy`); :meth:`SitlVehicle.toggle_cut` (``SIGUSR1`` for
-``mfrl sitl``) cuts it or restores it. An event log (JSON lines: wall time, simulated time,
-what happened) records what the vehicle received and did, and at the end the link's packet
-counts (``link``: sent, dropped out, received, dropped in).
+rates, timeouts, the latency) is in simulated time. Over TCP it passes at most as fast as the
+client reads: while what the vehicle sent waits unread (a loaded machine, a learner busy with its
+model), simulated time waits too, up to :data:`STALL_LIMIT` wall seconds at a time, so a
+speed-up never buries the client's answers under telemetry it has not read yet.
+
+``loss`` and ``latency`` degrade the link both ways (:mod:`mfrl.mavlink.lossy`);
+:meth:`SitlVehicle.toggle_cut` (``SIGUSR1`` for ``mfrl sitl``) cuts it or restores it. An event
+log (JSON lines: wall time, simulated time, what happened) records what the vehicle received and
+did, and at the end the link's packet counts (``link``: sent, dropped out, received, dropped
+in).
 """
 
 from __future__ import annotations
@@ -84,6 +89,9 @@ DISARM_DELAY = 10.0  # s armed on the ground without a take-off
 LAND_SPEED = 0.5  # m/s
 VELOCITY_TIMEOUT = 3.0  # ArduPilot: a velocity target stops after this
 OFFBOARD_MIN_RATE = 2.0  # Hz, PX4: setpoints needed before OFFBOARD
+#: Wall seconds simulated time waits for a TCP client that reads slower than the vehicle
+#: talks, before it runs on and the link drops what does not fit (a saturated radio).
+STALL_LIMIT = 2.0
 #: Parameters, with the autopilots' defaults (failsafes and fence off).
 DEFAULT_PARAMS: dict[str, dict[str, float]] = {
     "ardupilot": {
@@ -255,6 +263,8 @@ class SitlVehicle:
         self._log: IO[str] | None = open(o.event_log, "a") if o.event_log else None  # noqa: SIM115
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
+        self._stalled_since: float | None = None
+        self._saturated = False  # logged once
         self.setpoints_received = 0
 
     # --- setup -------------------------------------------------------------------------------
@@ -281,6 +291,11 @@ class SitlVehicle:
                     break
                 for m in self.link.poll():
                     self.handle(m)
+                if self._client_behind():  # let it read first
+                    wall0, sim0 = time.monotonic(), self.time
+                    self.link.flush()
+                    self.conn.select(0.005)
+                    continue
                 target = sim0 + (time.monotonic() - wall0) * speed
                 ticks = 0
                 while self.time + self.dt <= target:
@@ -300,6 +315,21 @@ class SitlVehicle:
                     self.conn.select(min(wait, 0.01))
         finally:
             self.close()
+
+    def _client_behind(self) -> bool:
+        """A TCP client has not read what was sent (for less than STALL_LIMIT wall s)."""
+        if not getattr(self.conn, "backlog", 0):
+            self._stalled_since = None
+            return False
+        now = time.monotonic()
+        if self._stalled_since is None:
+            self._stalled_since = now
+        if now - self._stalled_since < STALL_LIMIT:
+            return True
+        if not self._saturated:
+            self._saturated = True
+            self.event("link_saturated", backlog=self.conn.backlog)
+        return False
 
     def start(self) -> threading.Thread:
         """Serve in a background thread."""

@@ -23,7 +23,7 @@ from mfrl.mavlink.errors import LinkLostError
 from mfrl.run import SAMPLES_FILE, SUMMARY_FILE
 from mfrl.runlog import read_samples
 
-LOSS_TIMEOUT = 1.5  # s, the rung's link_loss_timeout
+LOSS_TIMEOUT = 3.0  # s, the rung's link_loss_timeout (its default)
 
 
 @pytest.mark.timeout(600)

@@ -71,6 +71,8 @@ def test_reals_and_bad_integers():
         encode_param(2.5, T.MAV_PARAM_TYPE_INT32, BYTEWISE)
     with pytest.raises(ValueError, match="out of the range of INT8"):
         encode_param(200, T.MAV_PARAM_TYPE_INT8, C_CAST)
+    with pytest.raises(ValueError, match="not a finite number"):
+        encode_param(float("nan"), T.MAV_PARAM_TYPE_REAL32, C_CAST)
 
 
 def test_the_encoding_is_what_autopilot_version_announces_else_the_familys():

@@ -78,8 +78,9 @@ def refusing_tcp_port() -> Iterator[int]:
 
 
 def fly_config(scene: Path, connect: str, **top: Any) -> Config:
-    """GP-MFRL on grid, mujoco, mavlink, small enough for a test; ``top``: mavlink keys."""
-    keys = {"allow_arming": True, "link_loss_timeout": 1.5, "connect_timeout": 20.0, **top}
+    """GP-MFRL on grid, mujoco, mavlink, small enough for a test; ``top``: mavlink keys (the
+    link-loss timeout is the rung's default, 3 s, so a starved process is not a lost link)."""
+    keys = {"allow_arming": True, "connect_timeout": 20.0, **top}
     return Config(
         scene=str(scene),
         ladder=["grid", "mujoco", "mavlink"],

@@ -210,12 +210,15 @@ def decode_param(raw: bytes, param_type: int, encoding: str) -> float:
 
 
 def encode_param(value: float, param_type: int, encoding: str) -> bytes:
-    """The four bytes of the float field for ``value`` of ``param_type``; ``ValueError`` for an
-    integer type given a fraction or a value out of its range."""
+    """The four bytes of the float field for ``value`` of ``param_type``; ``ValueError`` for a
+    value that is not finite, and for an integer type given a fraction or a value out of its
+    range."""
+    if not math.isfinite(value):
+        raise ValueError(f"{value!r} is not a finite number")
     fmt = INT_PARAM_FORMATS.get(param_type)
     if fmt is None:
         return struct.pack("<f", float(value))
-    if not (math.isfinite(value) and value == int(value)):
+    if value != int(value):
         raise ValueError(f"{value!r} is not an integer")
     try:
         packed = struct.pack(fmt, int(value))
@@ -305,7 +308,7 @@ class _Tcp(mavutil.mavtcp):
 #: (small, as :data:`RECEIVE_BUFFER`: what a slow reader has not read stays little).
 SEND_BUFFER = 8 * 1024
 #: A client's backlog beyond which further packets are dropped, bytes (a saturated link).
-MAX_BACKLOG = 1 << 20
+MAX_BACKLOG = 64 * 1024
 
 
 class _TcpIn(mavutil.mavtcpin):

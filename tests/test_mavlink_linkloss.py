@@ -51,7 +51,7 @@ def test_link_cut_mid_run_is_detected_lands_the_vehicle_and_the_run_resumes(tmp_
 
     real_execute = mfrl.run.execute
 
-    def execute(cfg, run_dir, *, progress=None, plots=True):
+    def execute(cfg, run_dir, *, progress=None, plots=True, **options):
         """The CLI's execute, with the cut added to its progress hook and no plots."""
 
         def hook(agent) -> None:
@@ -60,7 +60,7 @@ def test_link_cut_mid_run_is_detected_lands_the_vehicle_and_the_run_resumes(tmp_
             cut_in_flight(sitl, agent)
 
         try:
-            return real_execute(cfg, run_dir, progress=hook, plots=False)
+            return real_execute(cfg, run_dir, progress=hook, plots=False, **options)
         except LinkLostError as e:
             seen["error"] = e
             raise

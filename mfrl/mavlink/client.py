@@ -88,6 +88,10 @@ _NOT_VEHICLES = {6, 18, 26, 27}  # GCS, onboard controller, gimbal, ADS-B
 ON_GROUND, IN_AIR, TAKEOFF, LANDING = 1, 2, 3, 4
 #: A command answered IN_PROGRESS is waited for at most this many command timeouts.
 IN_PROGRESS_WAITS = 30
+#: Vehicle seconds an acknowledged mode change or arming has to show in the (1 Hz) heartbeat:
+#: ten heartbeats, so a lossy link (20 % loss: three in a row lost 1 % of the time) is not a
+#: refusal.
+STATE_SHOWN_WITHIN = 10.0
 #: STATUSTEXT severity -> logging level.
 _LEVELS = {0: 50, 1: 50, 2: 50, 3: 40, 4: 30, 5: 20, 6: 20, 7: 10}
 #: Failsafe states after a link loss.
@@ -637,7 +641,7 @@ class VehicleClient:
         )
         if self.opt.dry_run and motion:
             return
-        if not self.wait(lambda: self.in_mode(name), 3.0, vehicle_time=True):
+        if not self.wait(lambda: self.in_mode(name), STATE_SHOWN_WITHIN, vehicle_time=True):
             raise CommandRefusedError(
                 f"{self.peer} acknowledged the mode change to {name} but reports {self.mode}"
             )
@@ -661,7 +665,7 @@ class VehicleClient:
             what="arming",
         )
         # the acknowledgement comes before the heartbeat that shows it (1 Hz)
-        if not self.wait(lambda: self.armed, 3.0, vehicle_time=True):
+        if not self.wait(lambda: self.armed, STATE_SHOWN_WITHIN, vehicle_time=True):
             raise CommandRefusedError(f"{self.peer} acknowledged arming but reports disarmed")
 
     def takeoff(self, altitude: float, amsl_offset: float = 0.0) -> None:

@@ -183,7 +183,7 @@ def test_fly_dry_run_prints_the_checklist_and_what_it_would_send_but_sends_none(
     out = result.output
     assert "DRY RUN" in out
     for item in ("[ OK ] link", "[ OK ] autopilot", "ArduPilot 4.7.0", "[ OK ] position estimate"):
-        assert item in out
+        assert item in out, out
     assert "[WARN] link-loss failsafe" in out and "FS_GCS_ENABLE = 0" in out
     assert "[WARN] geofence" in out and "[ OK ] rangefinders" in out
     assert "dry run: would send COMMAND_LONG MAV_CMD_DO_SET_MODE" in out

@@ -34,6 +34,9 @@ __all__ = ["Check", "format_checklist", "preflight"]
 OK, WARN, FAIL = "ok", "warn", "fail"
 #: Battery charge below which the checklist fails / warns, %.
 BATTERY_FAIL, BATTERY_WARN = 30, 60
+#: Vehicle seconds to wait for a SYS_STATUS that shows the pre-arm checks passing (three of its
+#: 1 Hz reports: the one before the EKF was ready may be the latest).
+PREARM_WAIT = 3.0
 _MAV_TYPES = {2: "quadrotor", 13: "hexarotor", 14: "octorotor", 15: "tricopter", 4: "helicopter"}
 
 
@@ -89,10 +92,16 @@ def _position(client: VehicleClient) -> Check:
     lp = client.local_position()
     if lp is None:
         return Check("position estimate", FAIL, "no LOCAL_POSITION_NED")
+
+    def prearm_passes() -> bool:
+        st = client.messages.get("SYS_STATUS")
+        return st is not None and bool(
+            st.onboard_control_sensors_health & mavlink.MAV_SYS_STATUS_PREARM_CHECK
+        )
+
+    client.wait(prearm_passes, PREARM_WAIT, vehicle_time=True)
     sys_status = client.messages.get("SYS_STATUS")
-    prearm = sys_status is not None and bool(
-        sys_status.onboard_control_sensors_health & mavlink.MAV_SYS_STATUS_PREARM_CHECK
-    )
+    prearm = prearm_passes()
     ekf = client.messages.get("EKF_STATUS_REPORT")
     detail = f"local N {lp.x:.2f} E {lp.y:.2f} D {lp.z:.2f} m"
     if ekf is not None:

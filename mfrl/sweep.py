@@ -368,7 +368,9 @@ def _safe(text: str) -> str:
 
 def _escape(text: str) -> str:
     """``text`` with every character but ``A-Za-z0-9._+-`` as ``%XX`` (its UTF-8 bytes)."""
-    return re.sub(r"[^A-Za-z0-9._+-]", lambda m: "".join(f"%{b:02X}" for b in m[0].encode()), text)
+    return re.sub(
+        r"[^A-Za-z0-9._+-]", lambda m: "".join(f"%{b:02X}" for b in m[0].encode()), text
+    )
 
 
 def _fmt(v: Any) -> str:

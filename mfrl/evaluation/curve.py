@@ -22,7 +22,7 @@ import numpy as np
 from mfrl.config import Config
 from mfrl.evaluation.rollouts import episode_seeds, rollout
 from mfrl.evaluation.schedule import Schedule
-from mfrl.ladder import make_rung
+from mfrl.ladder import VEHICLE_RUNGS, make_rung, simulated_below
 from mfrl.rungs.base import Rung
 from mfrl.runlog import writes_to
 from mfrl.world.scene import Scene
@@ -125,7 +125,15 @@ class Curve:
             self.episodes = cfg.eval.curve_episodes
             self.seeds = None
             self.seed = cfg.eval.seed + 1
-        self.rung: Rung | None = make_rung(cfg.ladder[top], scene, cfg.rungs[top], self.seed, top)
+        where = top  # a vehicle on top flies curve points only with eval.curve_on_vehicle
+        if cfg.ladder[top] in VEHICLE_RUNGS and not cfg.eval.curve_on_vehicle:
+            sim = simulated_below(cfg.ladder)
+            where = top if sim is None else sim
+        self.rung_name = cfg.ladder[where]
+        self.rung: Rung | None = make_rung(
+            cfg.ladder[where], scene, cfg.rungs[where], self.seed, where
+        )
+        self.policy_grid = scene.occupancy(cfg.rungs[top].cell_size, 0)  # the top rung's cells
 
     def maybe_record(self, agent: Learner) -> None:
         """Measure a point if the schedule says so (after a learning sample). Under the protocol
@@ -156,8 +164,9 @@ class Curve:
             self.cfg.agent.gamma,
             self.seed,
             self.seeds,
+            policy_grid=self.policy_grid,
         )
-        point = _point(agent, result.to_dict())
+        point = {**_point(agent, result.to_dict()), "rung": self.rung_name}
         if self.protocol:
             point.update(start_value=value, at_top=at_top)
         self._write(point)
@@ -172,7 +181,7 @@ class Curve:
         self, agent: Learner, evaluation: dict[str, Any], start_value: float | None = None
     ) -> dict[str, Any]:
         """Add the final evaluation as the last point; the figures summary.json reports."""
-        point = {**_point(agent, evaluation), "final": True}
+        point = {**_point(agent, evaluation), "rung": evaluation.get("rung"), "final": True}
         if self.protocol:
             point.update(start_value=start_value, at_top=agent.d == agent.top)
         self._write(point)

@@ -7,8 +7,9 @@ the current position setpoint at ``setpoint_rate`` Hz, both periods in vehicle t
 :mod:`mfrl.mavlink.clock`). Every setpoint passes the :class:`~mfrl.mavlink.safety.SafetyGate`
 first, in the only code that sends ``SET_POSITION_TARGET_LOCAL_NED``.
 
-Link loss: no vehicle heartbeat for ``link_loss_timeout`` wall seconds. The I/O thread then stops
-the setpoint stream at once (it keeps sending heartbeats, so the autopilot sees us come back)
+Link loss: nothing from the vehicle for ``link_loss_timeout`` wall seconds (any message counts:
+at 20 % loss, three 1 Hz heartbeats in a row go missing every few minutes). The I/O thread then
+stops the setpoint stream at once (it keeps sending heartbeats, so the autopilot sees us come back)
 and, when a vehicle heartbeat arrives again, commands the failsafe mode (``land`` or ``hold``)
 until the heartbeat shows it. Waits on the main thread raise
 :class:`~mfrl.mavlink.errors.LinkLostError` when the link is lost.
@@ -176,6 +177,7 @@ class VehicleClient:
         self.component = 1
         self.heartbeat: Any = None
         self.heartbeat_wall = 0.0
+        self.heard_wall = 0.0  # the last message of any kind from the vehicle
         self.autopilot: Autopilot | None = None
         self.messages: dict[str, Any] = {}
         self.ranges: dict[int, Range] = {}
@@ -196,6 +198,8 @@ class VehicleClient:
         self.failsafe = FS_NONE
         self.flew = False  # we armed it or sent it motion commands
         self.closed = False
+        self._noted: set[str] = set()
+        self.commands_sent = self.commands_retried = 0  # COMMAND_LONGs, and repeats of one
         self.users = 0
         self._thread = threading.Thread(
             target=self._run, name=f"mavlink {self.address}", daemon=True
@@ -280,6 +284,8 @@ class VehicleClient:
             return
         src = m.get_srcSystem()
         with self._cond:
+            if src == self.system and self.heartbeat is not None:
+                self.heard_wall = time.monotonic()  # any message shows the link is up
             if mtype == "HEARTBEAT":
                 if m.type in _NOT_VEHICLES or m.autopilot == mavlink.MAV_AUTOPILOT_INVALID:
                     return
@@ -382,7 +388,7 @@ class VehicleClient:
         if self.link_lost or self.heartbeat is None:
             return
         now = time.monotonic()
-        silent = now - self.heartbeat_wall
+        silent = now - max(self.heartbeat_wall, self.heard_wall)  # nothing at all heard
         if silent > self.opt.link_loss_timeout and (
             drained or silent > 2 * self.opt.link_loss_timeout
         ):
@@ -393,9 +399,9 @@ class VehicleClient:
                 self.gate.reset()
             self.failsafe = FS_WAITING if (self.flew and not self.opt.dry_run) else FS_NONE
             log.error(
-                "link to %s lost: no heartbeat for %.1f s; setpoints stopped",
+                "link to %s lost: nothing heard for %.1f s; setpoints stopped",
                 self.peer,
-                now - self.heartbeat_wall,
+                silent,
             )
             self._cond.notify_all()
 
@@ -585,6 +591,8 @@ class VehicleClient:
             with self._cond:
                 seen = len(self._acks)
             sent_at = time.monotonic()
+            self.commands_sent += 1
+            self.commands_retried += attempt > 0
             self.send_command(command, *params, confirmation=min(attempt, 255))
             ack = None
 
@@ -668,14 +676,27 @@ class VehicleClient:
         if not self.wait(lambda: self.armed, STATE_SHOWN_WITHIN, vehicle_time=True):
             raise CommandRefusedError(f"{self.peer} acknowledged arming but reports disarmed")
 
-    def takeoff(self, altitude: float, amsl_offset: float = 0.0) -> None:
+    def takeoff(
+        self,
+        altitude: float,
+        amsl_offset: float = 0.0,
+        *,
+        ground: float | None = None,
+        rise: float = 0.25,
+    ) -> None:
         """``NAV_TAKEOFF`` to ``altitude`` m above the take-off point (PX4: plus
-        ``amsl_offset``, the home altitude above mean sea level)."""
+        ``amsl_offset``, the home altitude above mean sea level), at the current position
+        (latitude and longitude NaN: PX4 takes 0, 0 as a target on the equator). The command
+        counts as done once the vehicle is ``rise`` m above ``ground`` (its NED down before the
+        take-off; default: the current estimate)."""
         self.flew = True
+        lp0 = self.local_position()
+        ground = ground if ground is not None else (lp0.z if lp0 is not None else 0.0)
 
-        def climbing() -> bool:
+        def climbing() -> bool:  # the rung checks the climb itself afterwards
             lp = self.local_position()
-            return self.landed_state in (IN_AIR, TAKEOFF) or (lp is not None and -lp.z > 0.3)
+            up = lp is not None and ground - lp.z >= rise
+            return up or self.landed_state in (IN_AIR, TAKEOFF)
 
         self.command(
             mavlink.MAV_CMD_NAV_TAKEOFF,
@@ -683,13 +704,41 @@ class VehicleClient:
             0,
             0,
             math.nan,
-            0,
-            0,
+            math.nan,
+            math.nan,
             altitude + amsl_offset,
             done=climbing,
             motion=True,
             what=f"the take-off to {altitude:g} m",
         )
+
+    def disarm_on_ground(self) -> bool:
+        """After a take-off that did not climb: disarm if on the ground, else LAND. Never
+        raises; True if it is disarmed."""
+        self.stop_stream()
+        if not self.armed:
+            return True
+        try:
+            if self.landed_state in (0, ON_GROUND):
+                self.command(
+                    mavlink.MAV_CMD_COMPONENT_ARM_DISARM,
+                    0,
+                    done=lambda: not self.armed,
+                    motion=True,
+                    what="disarming",
+                )
+                return self.wait(lambda: not self.armed, 3.0, vehicle_time=True)
+        except MavlinkError as e:
+            log.error("could not disarm %s: %s", self.peer, e)
+        self.land()
+        return not self.armed
+
+    def note_once(self, key: str) -> bool:
+        """True the first time ``key`` is noted on this link (say a thing once per link)."""
+        if key in self._noted:
+            return False
+        self._noted.add(key)
+        return True
 
     def set_message_interval(self, message_id: int, hz: float) -> None:
         self.command(

@@ -9,7 +9,7 @@ import socket
 
 import numpy as np
 import pytest
-from test_mavlink_support import WireTap, free_port, load_small, sitl_thread
+from test_mavlink_support import WireTap, load_small, peer_of, sitl_thread
 
 import mfrl.rungs.mavlink as rung_module
 from mfrl.config import RungConfig
@@ -34,11 +34,11 @@ def scene(tmp_path):
 
 @pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
 def test_a_cold_start_is_waited_for_with_progress_then_flown(scene, autopilot):
-    port = free_port(socket.SOCK_DGRAM)
+    said: list[str] = []
     said: list[str] = []
     # booting for 150 simulated s (7.5 s at 20x): not ready, then ready
-    with sitl_thread(scene, f"udpout:127.0.0.1:{port}", autopilot=autopilot, boot_time=150) as v:
-        rc = RungConfig(connect=f"udpin:127.0.0.1:{port}", allow_arming=True, command_timeout=0.3)
+    with sitl_thread(scene, autopilot=autopilot, boot_time=150) as v:
+        rc = RungConfig(connect=peer_of(v.address), allow_arming=True, command_timeout=0.3)
         rung = MavlinkRung(scene, rc, echo=said.append)
         try:
             early = readiness(rung.client)
@@ -53,9 +53,8 @@ def test_a_cold_start_is_waited_for_with_progress_then_flown(scene, autopilot):
 
 
 def test_not_ready_in_time_is_one_line_saying_what(scene):
-    port = free_port(socket.SOCK_DGRAM)
-    with sitl_thread(scene, f"udpout:127.0.0.1:{port}", autopilot="ardupilot", boot_time=1e6):
-        rc = RungConfig(connect=f"udpin:127.0.0.1:{port}", ready_timeout=1.0)
+    with sitl_thread(scene, autopilot="ardupilot", boot_time=1e6) as v:
+        rc = RungConfig(connect=peer_of(v.address), ready_timeout=1.0)
         with pytest.raises(LinkTimeoutError, match=r"no valid local position.*EKF") as err:
             MavlinkRung(scene, rc, echo=lambda _: None)
     assert "\n" not in str(err.value)
@@ -63,12 +62,11 @@ def test_not_ready_in_time_is_one_line_saying_what(scene):
 
 def test_a_take_off_accepted_but_not_climbing_is_retried_once_then_disarmed(scene, monkeypatch):
     # as PX4 does when asked before its estimator converged; the readiness wait is skipped here
-    port = free_port(socket.SOCK_DGRAM)
-    with sitl_thread(scene, f"udpout:127.0.0.1:{port}", autopilot="px4", boot_time=400) as v:
+    with sitl_thread(scene, autopilot="px4", boot_time=400) as v:
         monkeypatch.setattr(  # arms 100 s after boot, ready only after 400 s
             rung_module, "wait_ready", lambda client, *a, **k: client.wait(v._armable, 60)
         )
-        rc = RungConfig(connect=f"udpin:127.0.0.1:{port}", allow_arming=True, command_timeout=0.3)
+        rc = RungConfig(connect=peer_of(v.address), allow_arming=True, command_timeout=0.3)
         rung = MavlinkRung(scene, rc, echo=lambda _: None)
         try:
             with pytest.raises(VehicleError, match=r"accepted the take-off.*twice.*not climb"):
@@ -80,13 +78,12 @@ def test_a_take_off_accepted_but_not_climbing_is_retried_once_then_disarmed(scen
 
 
 def test_lossy_relay_forwards_both_ways_and_loses_its_share():
-    ground = free_port(socket.SOCK_DGRAM)
-    relay = LossyRelay(("127.0.0.1", 0), ("127.0.0.1", ground), loss=0.3, seed=3)
     with (
         socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as vehicle,
         socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as learner,
     ):
-        learner.bind(("127.0.0.1", ground))
+        learner.bind(("127.0.0.1", 0))  # bound first: no port picked and hoped free
+        relay = LossyRelay(("127.0.0.1", 0), learner.getsockname(), loss=0.3, seed=3)
         learner.setblocking(False)
         vehicle.setblocking(False)
         try:
@@ -108,11 +105,11 @@ def test_lossy_relay_forwards_both_ways_and_loses_its_share():
 
 
 def test_take_off_and_moves_through_the_relay_with_20_percent_loss(scene):
-    vehicle_side, ground = free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_DGRAM)
-    relay = LossyRelay(("127.0.0.1", vehicle_side), ("127.0.0.1", ground), loss=0.2, seed=2)
-    with relay, sitl_thread(scene, f"udpout:127.0.0.1:{vehicle_side}", autopilot="px4"):
+    # both ends bound before anything is sent: the learner's side is learned from its packets
+    relay = LossyRelay(("127.0.0.1", 0), None, loss=0.2, seed=2)
+    with relay, sitl_thread(scene, f"udpout:127.0.0.1:{relay.listen[1]}", autopilot="px4"):
         rc = RungConfig(
-            connect=f"udpin:127.0.0.1:{ground}",
+            connect=f"udpout:127.0.0.1:{relay.ground_side[1]}",
             allow_arming=True,
             command_timeout=0.3,
             command_retries=10,
@@ -130,9 +127,8 @@ def test_take_off_and_moves_through_the_relay_with_20_percent_loss(scene):
 def test_set_failsafes_writes_the_recommended_values_and_reads_them_back(scene, autopilot):
     if not hasattr(VehicleClient, "set_param"):
         pytest.skip("needs typed parameter writes (VehicleClient.set_param)")
-    port = free_port(socket.SOCK_DGRAM)
-    with sitl_thread(scene, f"udpout:127.0.0.1:{port}", autopilot=autopilot, boot_time=0) as v:
-        client = VehicleClient(f"udpin:127.0.0.1:{port}", ClientOptions(command_timeout=0.5))
+    with sitl_thread(scene, autopilot=autopilot, boot_time=0) as v:
+        client = VehicleClient(peer_of(v.address), ClientOptions(command_timeout=0.5))
         try:
             prepare(client, 10.0)
             lines = set_failsafes(client)
@@ -145,10 +141,9 @@ def test_set_failsafes_writes_the_recommended_values_and_reads_them_back(scene, 
 
 
 def test_px4_take_off_is_sent_here_as_nan_not_at_zero_zero_where_px4_does_not_climb(scene):
-    port = free_port(socket.SOCK_DGRAM)
-    with sitl_thread(scene, f"udpout:127.0.0.1:{port}", autopilot="px4", boot_time=0) as v:
+    with sitl_thread(scene, autopilot="px4", boot_time=0) as v:
         opts = ClientOptions(allow_arming=True, command_timeout=0.3)
-        client = VehicleClient(f"udpin:127.0.0.1:{port}", opts)
+        client = VehicleClient(peer_of(v.address), opts)
         tap = WireTap(client.conn)
         try:
             prepare(client, 10.0)

@@ -10,7 +10,9 @@ the link (:meth:`LossyRelay.toggle_cut`):
   address the vehicle's last datagram came from (or to ``vehicle`` if given, for a SITL that
   listens);
 * ground side: datagrams go to ``ground`` (the learner listens with ``udpin:HOST:PORT``), from
-  an ephemeral port the learner's replies come back to.
+  an ephemeral port (:attr:`LossyRelay.ground_side`) the learner's replies come back to; with
+  ``ground=None`` the learner connects ``udpout:`` to ``ground_side`` and the vehicle's
+  datagrams go to wherever its last one came from (none until it has spoken).
 
 Every address must be on loopback. ``python -m mfrl.mavlink.relay --listen 14540 --ground 14600
 --loss 0.2`` runs one until Ctrl-C (``SIGUSR1`` cuts or restores the link) and prints the counts.
@@ -56,7 +58,7 @@ class LossyRelay:
     def __init__(
         self,
         listen: Addr,
-        ground: Addr,
+        ground: Addr | None,
         *,
         vehicle: Addr | None = None,
         loss: float = 0.0,
@@ -68,7 +70,8 @@ class LossyRelay:
         if latency < 0:
             raise ValueError(f"latency must be >= 0, got {latency}")
         self.loss, self.latency = float(loss), float(latency)
-        self.ground = _loopback(ground)
+        self.ground = _loopback(ground) if ground is not None else None
+        self._learn_ground = ground is None
         self.vehicle = _loopback(vehicle) if vehicle is not None else None
         self._rng = random.Random(seed)
         self.vsock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -76,6 +79,7 @@ class LossyRelay:
         self.gsock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.gsock.bind(("127.0.0.1", 0))
         self.listen = self.vsock.getsockname()
+        self.ground_side: Addr = self.gsock.getsockname()
         self.counts = RelayCounts()
         self.cut = False
         self._queue: deque[tuple[float, socket.socket, bytes, Addr]] = deque()
@@ -125,12 +129,17 @@ class LossyRelay:
                 if sock is self.vsock:  # from the vehicle
                     if self.vehicle is None or src[1] == self.vehicle[1]:
                         self.vehicle = (src[0], src[1])
+                    if self.ground is None:  # no learner has spoken yet
+                        continue
                     if self._lost():
                         self.counts.down_lost += 1
                     else:
                         self.counts.down += 1
                         self._forward(self.gsock, data, self.ground)
-                elif self.vehicle is not None:  # from the ground
+                    continue
+                if self._learn_ground:
+                    self.ground = (src[0], src[1])
+                if self.vehicle is not None:  # from the ground
                     if self._lost():
                         self.counts.up_lost += 1
                     else:

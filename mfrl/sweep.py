@@ -27,14 +27,16 @@ from typing import Any
 
 import numpy as np
 
-from mfrl.config import Config, from_dict, read_toml
+from mfrl.config import AGENTS, Config, from_dict, read_toml
 from mfrl.errors import ConfigError, MfrlError
+from mfrl.evaluation.report import format_table, iqm_table, metric_columns
 from mfrl.progress import ProgressBar
 from mfrl.rundir_lock import SWEEP_LOCK, acquire, park
 from mfrl.runlog import writes_to
 
 SWEEP_KEYS = ("name", "base", "config", "agents", "vary", "seeds")
 RESULTS = "results"  # results.parquet, results.csv
+STATS_FILE = "stats.csv"  # IQM [95% CI] of the protocol's M2 and M4 per label
 RUNS_DIR = "runs"
 PLOTS_DIR = "plots"
 SPEC_FILE = "sweep_spec.json"  # the config a sweep asked of a run directory
@@ -117,12 +119,17 @@ def load_sweep(path: str | Path) -> Sweep:
         raise SweepError("config", "must be a table of run-config keys", src)
     for k, v in flatten(config).items():
         set_dotted(base, k, v)
-    _check(base, "config", src)
     # A relative scene path, in the base config or varied, is relative to the sweep file.
     if "scene" in base:
         base["scene"] = _scene_path(base["scene"], path)
+    # The shared part is checked as the first listed agent would run it (a budget may suit a
+    # tabular learner and not a GP one); every run is checked with its own agent below.
+    probe = copy.deepcopy(base)
+    if first := _first_agent_name(raw.get("agents", ["gp-mfrl"])):
+        set_dotted(probe, "agent.name", first)
+    _check(probe, "config", src)
     agents = _agents(raw.get("agents", ["gp-mfrl"]), base, src)
-    vary = _vary(raw.get("vary", {}), base, src)
+    vary = _vary(raw.get("vary", {}), probe, src)
     if "scene" in vary:
         vary["scene"] = [_scene_path(v, path) for v in vary["scene"]]
     seeds = _seeds(raw.get("seeds", 1), src)
@@ -171,6 +178,13 @@ def _check(data: dict[str, Any], where: str, src: str) -> Config:
     except ConfigError as e:
         key = where if where.startswith("run ") else _join(where, e.key)
         raise SweepError(key, str(e), src) from None
+
+
+def _first_agent_name(value: Any) -> str | None:
+    """The name of the first entry of a sweep's ``agents`` list, if it has a plain one."""
+    item = value[0] if isinstance(value, list) and value else None
+    name = item.get("name") if isinstance(item, dict) else item
+    return name if name in AGENTS else None  # an unknown one is reported as agents[0]
 
 
 def _join(where: str, key: str) -> str:
@@ -461,6 +475,7 @@ class SweepResult:
     failed: dict[str, str]
     seconds: float
     files: list[Path]
+    stats: str = ""  # the IQM [95% CI] table of M2 and M4 per label (stats.csv)
 
 
 def run_sweep(
@@ -539,6 +554,9 @@ def _sweep(
             _run_pool(payload, workers, finished)
     rows = [table_row(s, done[s.id]) for s in specs if s.id in done]
     files = write_table(rows, out)
+    stats = iqm_table(rows, list(sweep.vary))
+    if stats:
+        files.append(write_stats(stats, out))
     if plots and rows:
         curves = {s.id: done[s.id]["curve"] for s in specs if s.id in done}
         files += plot_sweep(rows, curves, out / PLOTS_DIR, list(sweep.vary))
@@ -550,6 +568,7 @@ def _sweep(
         failed=failed,
         seconds=time.perf_counter() - t0,
         files=files,
+        stats=format_table(stats),
     )
 
 
@@ -729,6 +748,7 @@ def table_row(spec: RunSpec, result: dict[str, Any]) -> dict[str, Any]:
     }
     for i, n in enumerate(s.get("samples_per_rung", [])):
         row[f"samples_rung{i}"] = n
+    row.update(metric_columns(s))  # the evaluation protocol's M2-M5
     return row
 
 
@@ -749,6 +769,19 @@ def write_table(rows: list[dict[str, Any]], out: Path) -> list[Path]:
     pq.write_table(table, out / f"{RESULTS}.parquet")
     pacsv.write_csv(table, out / f"{RESULTS}.csv")
     return [out / f"{RESULTS}.parquet", out / f"{RESULTS}.csv"]
+
+
+def write_stats(stats: list[dict[str, Any]], out: Path) -> Path:
+    """``stats.csv``: per label (and varied values), IQM [95% CI] of M2 and M4."""
+    import csv
+
+    path = out / STATS_FILE
+    cols = list(dict.fromkeys(k for r in stats for k in r))
+    with writes_to(path), open(path, "w", newline="", encoding="utf-8") as fh:
+        w = csv.DictWriter(fh, fieldnames=cols)
+        w.writeheader()
+        w.writerows(stats)
+    return path
 
 
 def read_table(out: Path) -> list[dict[str, Any]]:

@@ -24,7 +24,7 @@ from test_mavlink_support import REPO, WireTap
 
 from mfrl.config import Config, EvalConfig, RungConfig
 from mfrl.mavlink.client import IN_AIR, VehicleClient, client_options
-from mfrl.mavlink.failsafes import recommended, set_failsafes
+from mfrl.mavlink.failsafes import param_name, recommended, set_failsafes
 from mfrl.mavlink.preflight import format_checklist, preflight
 from mfrl.mavlink.settings import flight_settings
 from mfrl.run import execute
@@ -173,7 +173,7 @@ def test_killed_learner_leaves_the_vehicle_to_its_failsafe_which_lands_it(name, 
             if hasattr(client, "set_param"):
                 print("\n" + "\n".join(set_failsafes(client)))
                 for rec in recs:
-                    assert client.get_param(rec.name) == rec.value
+                    assert client.get_param(param_name(client, rec.name)) == rec.value
         finally:
             client.close()
         script = LEARNER.format(fence=FENCE)

@@ -20,7 +20,10 @@ from dataclasses import dataclass
 
 from mfrl.errors import MfrlError
 
-__all__ = ["Recommendation", "recommended", "set_failsafes"]
+__all__ = ["ALIASES", "Recommendation", "param_name", "recommended", "set_failsafes"]
+
+#: Names a parameter has in other autopilot versions (ArduPilot 4.7 renamed SYSID_MYGCS).
+ALIASES = {"SYSID_MYGCS": ("MAV_GCS_SYSID",)}
 
 
 @dataclass(frozen=True)
@@ -48,6 +51,14 @@ def recommended(autopilot: str, gcs_system_id: int = 255) -> list[Recommendation
     raise MfrlError(f"no failsafe recommendation for autopilot {autopilot!r}")
 
 
+def param_name(client, name: str) -> str:
+    """``name``, or the alias the vehicle reports instead (``name`` if it reports neither)."""
+    for candidate in (name, *ALIASES.get(name, ())):
+        if client.get_param(candidate) is not None:
+            return candidate
+    return name
+
+
 def set_failsafes(client, gcs_system_id: int = 255) -> list[str]:
     """Set the recommended link-loss parameters on the connected vehicle and read each back;
     one line per parameter. Raises :class:`~mfrl.errors.MfrlError` if one does not stick."""
@@ -59,13 +70,12 @@ def set_failsafes(client, gcs_system_id: int = 255) -> list[str]:
         raise MfrlError("this mfrl cannot set parameters")
     lines = []
     for rec in recommended(ap.name, gcs_system_id):
-        before = client.get_param(rec.name)
-        setter(rec.name, rec.value)
-        after = client.get_param(rec.name)
+        name = param_name(client, rec.name)
+        before = client.get_param(name)
+        setter(name, rec.value)
+        after = client.get_param(name)
         if after is None or float(after) != float(rec.value):
-            raise MfrlError(
-                f"{client.peer}: {rec.name} reads back {after} after setting {rec.value:g}"
-            )
+            raise MfrlError(f"{client.peer}: {name} reads back {after} after setting {rec.value:g}")
         was = "?" if before is None else f"{float(before):g}"
-        lines.append(f"set {rec.name} = {float(after):g} (was {was}): {rec.why}")
+        lines.append(f"set {name} = {float(after):g} (was {was}): {rec.why}")
     return lines

@@ -46,8 +46,10 @@ def test_every_module_has_a_place_in_the_contracts():
     contracts = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["importlinter"]
     named = set()
     for c in contracts["contracts"]:
+        prefixes = [f"{p}." for p in c.get("containers", [])] or [""]  # layers inside a package
         for key in ("layers", "source_modules", "modules"):
             for entry in c.get(key, []):
-                named |= {m.strip().split(".")[1] for m in entry.replace(":", "|").split("|")}
+                for m in entry.replace(":", "|").split("|"):
+                    named |= {(p + m.strip()).split(".")[1] for p in prefixes}
     modules = {m.name for m in pkgutil.iter_modules(mfrl.__path__) if not m.name.startswith("_")}
     assert modules - named == set()

@@ -19,13 +19,14 @@ from mfrl.sweep.pool import die_with_parent, worker_init
 from mfrl.sweep.runs import SPEC_FILE, Finished, RunFailedError, check_spec, read_result, run_one
 from mfrl.sweep.spec import RunSpec, Sweep, SweepError, flatten, run_id, set_dotted
 from mfrl.sweep.sweep_file import SWEEP_KEYS, load_sweep
-from mfrl.sweep.table import RESULTS, read_table, table_row, write_table
+from mfrl.sweep.table import RESULTS, STATS_FILE, read_table, table_row, write_stats, write_table
 
 __all__ = [
     "PLOTS_DIR",
     "RESULTS",
     "RUNS_DIR",
     "SPEC_FILE",
+    "STATS_FILE",
     "SWEEP_KEYS",
     "Finished",
     "RunFailedError",
@@ -48,5 +49,6 @@ __all__ = [
     "set_dotted",
     "table_row",
     "worker_init",
+    "write_stats",
     "write_table",
 ]

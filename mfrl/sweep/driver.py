@@ -9,6 +9,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from mfrl.evaluation.report import format_table, iqm_table
 from mfrl.progress import ProgressBar
 from mfrl.rundir_lock import SWEEP_LOCK, acquire
 from mfrl.runlog import writes_to
@@ -17,7 +18,7 @@ from mfrl.sweep.pool import run_pool
 from mfrl.sweep.ray_backend import run_ray
 from mfrl.sweep.runs import check_spec, read_result, run_one
 from mfrl.sweep.spec import Sweep
-from mfrl.sweep.table import table_row, write_table
+from mfrl.sweep.table import table_row, write_stats, write_table
 
 RUNS_DIR = "runs"
 PLOTS_DIR = "plots"
@@ -34,6 +35,7 @@ class SweepResult:
     failed: dict[str, str]
     seconds: float
     files: list[Path]
+    stats: str = ""  # the IQM [95% CI] table of M2 and M4 per label (stats.csv)
 
 
 def run_sweep(
@@ -113,6 +115,9 @@ def _sweep(
             run_pool(payload, workers, finished)
     rows = [table_row(s, done[s.id]) for s in specs if s.id in done]
     files = write_table(rows, out)
+    stats = iqm_table(rows, list(sweep.vary))
+    if stats:
+        files.append(write_stats(stats, out))
     if plots and rows:
         curves = {s.id: done[s.id]["curve"] for s in specs if s.id in done}
         files += plot_sweep(rows, curves, out / PLOTS_DIR, list(sweep.vary))
@@ -124,6 +129,7 @@ def _sweep(
         failed=failed,
         seconds=time.perf_counter() - t0,
         files=files,
+        stats=format_table(stats),
     )
 
 

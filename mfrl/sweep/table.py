@@ -1,14 +1,18 @@
-"""The results table: one row per finished run (its parameters and summary figures), written as
-``results.parquet`` and ``results.csv``; the columns are docs/sweeps.md's "The results table"."""
+"""The results table: one row per finished run (its parameters, summary figures and the evaluation
+protocol's metrics), written as ``results.parquet`` and ``results.csv`` (the columns are
+docs/sweeps.md's "The results table"); and ``stats.csv``, the IQM [95% CI] per label."""
 
 from __future__ import annotations
 
 from pathlib import Path
 from typing import Any
 
+from mfrl.evaluation.report import metric_columns
+from mfrl.runlog import writes_to
 from mfrl.sweep.spec import RunSpec
 
 RESULTS = "results"  # results.parquet, results.csv
+STATS_FILE = "stats.csv"  # IQM [95% CI] of the protocol's M2 and M4 per label
 
 
 def table_row(spec: RunSpec, result: dict[str, Any]) -> dict[str, Any]:
@@ -42,6 +46,7 @@ def table_row(spec: RunSpec, result: dict[str, Any]) -> dict[str, Any]:
     }
     for i, n in enumerate(s.get("samples_per_rung", [])):
         row[f"samples_rung{i}"] = n
+    row.update(metric_columns(s))  # the evaluation protocol's M2-M5
     return row
 
 
@@ -62,6 +67,19 @@ def write_table(rows: list[dict[str, Any]], out: Path) -> list[Path]:
     pq.write_table(table, out / f"{RESULTS}.parquet")
     pacsv.write_csv(table, out / f"{RESULTS}.csv")
     return [out / f"{RESULTS}.parquet", out / f"{RESULTS}.csv"]
+
+
+def write_stats(stats: list[dict[str, Any]], out: Path) -> Path:
+    """``stats.csv``: per label (and varied values), IQM [95% CI] of M2 and M4."""
+    import csv
+
+    path = out / STATS_FILE
+    cols = list(dict.fromkeys(k for r in stats for k in r))
+    with writes_to(path), open(path, "w", newline="", encoding="utf-8") as fh:
+        w = csv.DictWriter(fh, fieldnames=cols)
+        w.writeheader()
+        w.writerows(stats)
+    return path
 
 
 def read_table(out: Path) -> list[dict[str, Any]]:

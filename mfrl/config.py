@@ -58,14 +58,19 @@ class RungConfig:
     fence: list[float] | Literal["auto"] = "auto"  # [xmin, ymin, xmax, ymax], scene m; auto: arena
     fence_alt: list[float] | Literal["auto"] = "auto"  # [min, max] m; auto: [alt / 2, alt + 1]
     max_speed: float = 1.0  # m/s; no setpoint moves faster
-    link_loss_timeout: float = 3.0  # s without a vehicle heartbeat: link lost
+    link_loss_timeout: float = 3.0  # s without a message from the vehicle: link lost
     link_loss_action: Literal["land", "hold"] = "land"  # commanded when the link returns
     link_return_timeout: float = 60.0  # s to wait for the link to return after a loss
-    connect_timeout: float = 15.0  # s for the heartbeat and the position estimate
+    connect_timeout: float = 60.0  # s for the first heartbeat (a booting autopilot, with progress)
+    ready_timeout: float = 180.0  # s for a position estimate and, before arming, pre-arm readiness
     command_timeout: float = 1.0  # s per attempt of a command
     command_retries: int = 5  # attempts per command
     setpoint_rate: float = 10.0  # Hz of the position setpoint stream (vehicle time)
     move_timeout: float = 5.0  # s a move may take beyond its nominal time (vehicle time)
+    # A move has arrived within this distance of its target cell centre (m) ... ; auto: per
+    # autopilot, from its measured hover wander (docs/flying.md)
+    arrival_tolerance: float | Literal["auto"] = "auto"
+    arrival_speed: float | Literal["auto"] = "auto"  # ... moving slower than this (m/s)
     gcs_system_id: int = 255  # our MAVLink system id (the autopilot's GCS failsafe counts it)
     vehicle_system_id: int = 0  # 0: the first vehicle heard
     signing_key_file: str = ""  # MAVLink 2 signing: a file with 64 hex digits or a passphrase
@@ -138,6 +143,10 @@ class EvalConfig:
     curve_per_decade: int = 10
     protocol_episodes: int = 20
     epsilon: float = 1.0  # M2: evaluated return within this of the optimal return
+    # A real vehicle on top (mavlink): `episodes` roll-outs run in the highest simulated rung,
+    # plus this many confirmation flights on the vehicle; curve points fly it only if asked.
+    vehicle_episodes: int = 2
+    curve_on_vehicle: bool = False
 
 
 @dataclass
@@ -383,6 +392,7 @@ RANGES: dict[str, Range] = {
     "eval.curve_per_decade": Range(1, 1000, integer=True),
     "eval.protocol_episodes": _EPISODES,
     "eval.epsilon": Range(0, BIG),
+    "eval.vehicle_episodes": _COUNT,
     "rungs.level": Range(0, MAX_LEVEL, integer=True, auto=True),
     "rungs.cell_size": Range(MIN_CELL, MAX_LENGTH, auto=True),
     "rungs.dt": Range(0, MAX_DT, low_open=True, auto=True),
@@ -468,9 +478,14 @@ def _validate_mavlink(prefix: str, r: RungConfig) -> None:
         "link_loss_timeout",
         "link_return_timeout",
         "connect_timeout",
+        "ready_timeout",
         "command_timeout",
     ):
         check_range(f"{prefix}.{key}", getattr(r, key), Range(0, BIG, low_open=True))
+    for key in ("arrival_tolerance", "arrival_speed"):
+        check_range(
+            f"{prefix}.{key}", getattr(r, key), Range(0, MAX_LENGTH, low_open=True, auto=True)
+        )
     if not 2.0 < r.setpoint_rate <= 1000.0:
         raise ConfigError(
             f"{prefix}.setpoint_rate",

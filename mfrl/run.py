@@ -32,8 +32,8 @@ from mfrl.evaluation.curve import (
     read_curve,
 )
 from mfrl.evaluation.metrics import run_metrics
-from mfrl.evaluation.rollouts import rollout
-from mfrl.ladder import Ladder, make_rung, resolve_rungs
+from mfrl.evaluation.rollouts import EvalResult, rollout
+from mfrl.ladder import VEHICLE_RUNGS, Ladder, make_rung, resolve_rungs, simulated_below
 from mfrl.rundir_lock import acquire, claim, park
 from mfrl.runlog import (
     RunLog,
@@ -54,6 +54,8 @@ CURVE_FILE = "curve.jsonl"
 LOG_CONFIG_FILE = "log_config.json"
 #: Re-exported: the learning curve lives in mfrl.evaluation.curve.
 __all__ = ["SUCCESS_RATE", "Curve", "execute", "greedy_policy", "prepare", "read_curve"]
+#: A confirmation flight on a vehicle stops after this many times the shortest path's moves.
+VEHICLE_STEPS = 2
 
 Progress = Callable[[Agent], None]
 #: Called while a log is replayed: (samples replayed, samples in the log).
@@ -158,36 +160,45 @@ def _execute(
             curve.close()
     learn_s = time.perf_counter() - t0 - (curve.seconds if curve else 0.0)
     policy = agent.policy()
-    scored, start_value = evaluated_policy(cfg, agent) if is_protocol(cfg) else (policy, None)
-    eval_rung = make_rung(cfg.ladder[top], scene, cfg.rungs[top], cfg.eval.seed, top)
-    try:
-        result = rollout(
-            eval_rung,
-            scored,
-            cfg.eval.episodes,
-            final_limit(cfg),
-            cfg.agent.gamma,
-            cfg.eval.seed,
-            final_seeds(cfg),
-        )
-        summary = build_summary(cfg, agent, result.to_dict(), learn_s, replayed)
+    if cfg.ladder[top] in VEHICLE_RUNGS:  # confirmation flights, then simulated roll-outs
+        result, evaluations = final_evaluations(cfg, scene, policy, ladder)
+        summary = build_summary(cfg, agent, evaluations[0], learn_s, replayed)
+        if len(evaluations) > 1:
+            summary["eval_simulated"] = evaluations[1]
         if curve:
-            summary["curve"] = curve.finish(agent, result.to_dict(), start_value)
-        summary["metrics"] = run_metrics(
-            rung=eval_rung,
-            gamma=cfg.agent.gamma,
-            epsilon=cfg.eval.epsilon,
-            log=log_path,
-            top=top,
-            samples_per_rung=agent.samples_per_rung,
-            cost=summary["cost"],
-            converged=agent.converged,
-            final_success=result.success_rate,
-            points=curve.points if curve else None,
-            schedule=curve.schedule.kind if curve else None,
-        )
-    finally:
-        eval_rung.close()
+            summary["curve"] = curve.finish(agent, evaluations[0])
+    else:
+        scored, start_value = evaluated_policy(cfg, agent) if is_protocol(cfg) else (policy, None)
+        eval_rung = make_rung(cfg.ladder[top], scene, cfg.rungs[top], cfg.eval.seed, top)
+        try:
+            result = rollout(
+                eval_rung,
+                scored,
+                cfg.eval.episodes,
+                final_limit(cfg),
+                cfg.agent.gamma,
+                cfg.eval.seed,
+                final_seeds(cfg),
+            )
+            where = {"rung": cfg.ladder[top], "rung_index": top}
+            summary = build_summary(cfg, agent, {**result.to_dict(), **where}, learn_s, replayed)
+            if curve:
+                summary["curve"] = curve.finish(agent, result.to_dict(), start_value)
+            summary["metrics"] = run_metrics(
+                rung=eval_rung,
+                gamma=cfg.agent.gamma,
+                epsilon=cfg.eval.epsilon,
+                log=log_path,
+                top=top,
+                samples_per_rung=agent.samples_per_rung,
+                cost=summary["cost"],
+                converged=agent.converged,
+                final_success=result.success_rate,
+                points=curve.points if curve else None,
+                schedule=curve.schedule.kind if curve else None,
+            )
+        finally:
+            eval_rung.close()
     summary["wall_s"] = round(time.perf_counter() - t0, 3)
     write_summary(run_dir, summary)
     if plots:
@@ -198,6 +209,60 @@ def _execute(
         write_summary(run_dir, summary)
     ladder.close()
     return summary
+
+
+def evaluate_in(
+    cfg: Config, scene, index: int, policy: Any, episodes: int, seed: int, policy_grid: Any
+) -> EvalResult:
+    """Roll ``policy`` out ``episodes`` times in a fresh instance of ladder rung ``index``; on a
+    vehicle each flight stops after :data:`VEHICLE_STEPS` times the shortest path's moves (a
+    policy that loops would otherwise fly ``max_episode_steps`` moves, many minutes)."""
+    rung = make_rung(cfg.ladder[index], scene, cfg.rungs[index], seed, index)
+    steps = cfg.max_episode_steps
+    if cfg.ladder[index] in VEHICLE_RUNGS:
+        g = rung.grid
+        shortest = g.shortest_path_steps(g.cell_of(scene.start), g.cell_of(scene.goal))
+        steps = min(steps, VEHICLE_STEPS * shortest) if shortest else steps
+    try:
+        return rollout(
+            rung,
+            policy,
+            episodes,
+            steps,
+            cfg.agent.gamma,
+            seed,
+            policy_grid=policy_grid,
+        )
+    finally:
+        rung.close()
+
+
+def final_evaluations(
+    cfg: Config, scene, policy: Any, ladder: Ladder
+) -> tuple[EvalResult, list[dict[str, Any]]]:
+    """The final policy's evaluations, each naming its rung: the top rung's ``eval.episodes``
+    roll-outs; with a vehicle on top, ``eval.vehicle_episodes`` confirmation flights on it (the
+    first entry, ``eval``) and ``eval.episodes`` roll-outs in the highest simulated rung
+    (``eval_simulated``), so a real vehicle never flies a silent 20-episode evaluation. The
+    result returned is the first entry's (its route is drawn)."""
+    top = len(cfg.ladder) - 1
+    grid = ladder[top].grid
+    plan: list[tuple[int, int]] = [(top, cfg.eval.episodes)]
+    if cfg.ladder[top] in VEHICLE_RUNGS:
+        sim = simulated_below(cfg.ladder)
+        flights = cfg.eval.vehicle_episodes
+        plan = [(top, flights)] if flights else []
+        if sim is not None:
+            plan.append((sim, cfg.eval.episodes))
+        elif not flights:
+            plan = [(top, 1)]
+    results: list[tuple[EvalResult, dict[str, Any]]] = []
+    for i, (index, episodes) in enumerate(plan):
+        r = evaluate_in(cfg, scene, index, policy, episodes, cfg.eval.seed, grid)
+        results.append((r, {**r.to_dict(), "rung": cfg.ladder[index], "rung_index": index}))
+        if i == 0 and index == top and len(plan) > 1:
+            ladder.close()  # the vehicle lands before the simulated roll-outs
+    return results[0][0], [d for _, d in results]
 
 
 def check_config(cfg: Config, run_dir: Path) -> None:

@@ -75,6 +75,12 @@ def _params(values: tuple[str, ...]) -> dict[str, float]:
     type=click.Path(path_type=Path),
     help="MAVLink 2 signing key: 64 hex digits or a passphrase.",
 )
+@click.option(
+    "--boot-time",
+    type=float,
+    help="Simulated s until ready to fly (default: as the real autopilot was measured).",
+)
+@click.option("--wander", type=float, help="Hover wander, m (default: the real autopilot's).")
 def sitl(
     connect,
     scene,
@@ -93,6 +99,8 @@ def sitl(
     event_log,
     duration,
     signing_key_file,
+    boot_time,
+    wander,
 ) -> None:
     """A MAVLink multicopter on the MuJoCo physics, for rehearsing `mfrl fly`.
 
@@ -137,6 +145,8 @@ def sitl(
         params=_params(params),
         event_log=event_log,
         signing_key=load_signing_key(signing_key_file) if signing_key_file else None,
+        boot_time=boot_time,
+        wander=wander,
     )
     try:
         vehicle = SitlVehicle(sc, opts)
@@ -169,8 +179,24 @@ def sitl(
 @click.option(
     "--allow-real-vehicle", is_flag=True, help="Consent to arm and fly the vehicle (not dry)."
 )
+@click.option(
+    "--set-failsafes",
+    is_flag=True,
+    help="Consent to set the recommended link-loss failsafe parameters (then read back).",
+)
 @click.option("--quiet", is_flag=True, help="No progress display.")
-def fly(connect, config_path, scene, ladder, seed, out, dry_run, allow_real_vehicle, quiet):
+def fly(
+    connect,
+    config_path,
+    scene,
+    ladder,
+    seed,
+    out,
+    dry_run,
+    allow_real_vehicle,
+    set_failsafes,
+    quiet,
+):
     """Preflight checklist, then GP-MFRL with the vehicle as the top rung.
 
     Without --allow-real-vehicle this is a dry run unless the vehicle is on loopback.
@@ -179,6 +205,8 @@ def fly(connect, config_path, scene, ladder, seed, out, dry_run, allow_real_vehi
     from mfrl.ladder import resolve_rungs
     from mfrl.mavlink.client import client_options, release, shared_client
     from mfrl.mavlink.errors import LinkLostError
+    from mfrl.mavlink.failsafes import recommended
+    from mfrl.mavlink.failsafes import set_failsafes as write_failsafes
     from mfrl.mavlink.preflight import FAIL, format_checklist, preflight
     from mfrl.mavlink.settings import flight_settings, with_connect
     from mfrl.progress import LearningProgress
@@ -206,9 +234,20 @@ def fly(connect, config_path, scene, ladder, seed, out, dry_run, allow_real_vehi
     click.echo(f"mfrl fly: {mode} on {settings.address}")
     client = shared_client(settings.address, client_options(settings, click.echo))
     try:
-        prepare_link(client, settings.connect_timeout)
+        prepare_link(client, settings.connect_timeout, settings.ready_timeout, click.echo)
         checks = preflight(client, settings)
         click.echo(format_checklist(checks))
+        ap = client.autopilot.name if client.autopilot else ""
+        recs = ", ".join(f"{r.name} = {r.value:g}" for r in recommended(ap, settings.gcs_system_id))
+        if set_failsafes and settings.dry_run:
+            click.echo(f"dry run: would set the link-loss failsafes {recs}")
+        elif set_failsafes:
+            for line in write_failsafes(client, settings.gcs_system_id):
+                click.echo(line)
+            checks = preflight(client, settings)
+            click.echo(format_checklist([c for c in checks if c.name == "link-loss failsafe"]))
+        elif any(c.name == "link-loss failsafe" and c.status != "ok" for c in checks):
+            click.echo(f"recommended link-loss failsafes: {recs}; set them with --set-failsafes")
         failed = [c.name for c in checks if c.status == FAIL]
         if failed and not settings.dry_run:
             raise MfrlError(f"preflight failed ({', '.join(failed)}): not flying")
@@ -226,8 +265,15 @@ def fly(connect, config_path, scene, ladder, seed, out, dry_run, allow_real_vehi
                 raise e.in_run(run_dir) from None
     finally:
         release(client)
-    ev = summary["eval"]
+    ev, sim = summary["eval"], summary.get("eval_simulated")
+    where = "on the vehicle" if ev.get("rung") == "mavlink" else f"in {ev.get('rung')}"
+    also = (
+        ""
+        if sim is None
+        else f" ({ev['episodes']} flights); in {sim['rung']}: "
+        + (f"success={sim['success_rate']:.2f} ({sim['episodes']} roll-outs)")
+    )
     click.echo(
         f"converged={summary['converged']} samples={summary['samples_per_rung']} "
-        f"eval on the vehicle: success={ev['success_rate']:.2f}; summary: {run_dir}/summary.json"
+        f"eval {where}: success={ev['success_rate']:.2f}{also}; summary: {run_dir}/summary.json"
     )

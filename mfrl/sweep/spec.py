@@ -113,7 +113,6 @@ def set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
             raise SweepError(key, f"{'.'.join(parts[:i])} is not a table")
 
 
-
 # --- run ids ----------------------------------------------------------------------------------
 
 

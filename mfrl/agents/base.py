@@ -20,6 +20,8 @@ from mfrl.runlog import Sample
 
 #: Seed stream of the tie-breaking order (:meth:`Agent.tie_priority`).
 TIE_STREAM = 0x71E
+#: Seed stream of the learning episodes' start points (:meth:`Agent.start_point`).
+START_STREAM = 0x57A7
 
 
 class Agent(ABC):
@@ -45,7 +47,8 @@ class Agent(ABC):
         #: Called when the agent is about to enter the top rung (the evaluation protocol measures
         #: what the lower rungs taught there); None: nothing.
         self.entering_top: Callable[[], None] | None = None
-        self.ladder[self.d].reset()
+        self._starts = np.random.default_rng([cfg.seed, START_STREAM])
+        self.ladder[self.d].reset(position=self.start_point())
 
     # --- what a learner supplies -----------------------------------------------------------
     def first_rung(self) -> int:
@@ -96,6 +99,21 @@ class Agent(ABC):
             cache[d] = rng.random((rung.grid.n_cells, rung.n_actions))
         return cache[d]
 
+    def start_point(self) -> np.ndarray | None:
+        """Where the next learning episode of rung ``d`` starts: a point drawn uniformly in the
+        square of ``start_jitter`` cells centred on the start cell's centre, one draw per
+        episode from the run's seed (a replayed log draws the same ones). None (the centre) at
+        ``start_jitter = 0`` and on a rung that cannot be placed (a real vehicle)."""
+        jitter = self.cfg.start_jitter
+        if jitter == 0:
+            return None
+        u = self._starts.uniform(-0.5, 0.5, 2)
+        rung = self.ladder[self.d]
+        if not rung.can_teleport:
+            return None
+        grid = rung.grid
+        return grid.centre(grid.cell_of(rung.scene.start)) + jitter * grid.cell_size * u
+
     # --- shared ----------------------------------------------------------------------------
     @property
     def n_samples(self) -> int:
@@ -129,7 +147,7 @@ class Agent(ABC):
         self.episodes += 1
         self.episode_steps = 0
         self.from_start = True
-        self.ladder[self.d].reset()
+        self.ladder[self.d].reset(position=self.start_point())
 
     def step(self) -> Sample:
         """One learning sample: choose, act, observe. Returns the sample to log."""

@@ -103,6 +103,7 @@ RANGES: dict[str, Range] = {
     "seed": _SEED,
     "max_samples": _SAMPLES,
     "max_episode_steps": _SAMPLES,
+    "start_jitter": Range(0, 1, high_open=True),
     "agent.psi": _NONNEG,
     "agent.Psi": _NONNEG,
     "agent.history": _SAMPLES,

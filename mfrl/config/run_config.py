@@ -46,6 +46,9 @@ class Config:
     ladder: list[str] = field(default_factory=lambda: ["grid", "mujoco", "mujoco-wind"])
     max_samples: int = 20_000  # budget over all rungs
     max_episode_steps: int = 400
+    # Each learning episode starts at a point drawn from the run's seed, uniformly in a
+    # square of start_jitter cells centred on the start cell's centre (0: at the centre).
+    start_jitter: float = 0.5
     agent: AgentConfig = field(default_factory=AgentConfig)
     gp: GPConfig = field(default_factory=GPConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)

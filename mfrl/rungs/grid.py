@@ -1,9 +1,14 @@
 """The kinematic grid rung: a point vehicle hopping between cell centres.
 
 An action moves one cell N, S, E or W; Gaussian noise of ``noise`` metres is added to the
-displacement and the result is snapped to the nearest cell centre. A move into an obstacle or out
-of the arena is blocked: the vehicle stays where it is and the reward is the scene's collision
-reward.
+displacement from the cell's centre and the result is snapped to the nearest cell centre. A move
+into an obstacle or out of the arena is blocked: the vehicle stays where it is and the reward is
+the scene's collision reward.
+
+:meth:`GridRung.reset` places the vehicle at the given point of a free cell (an episode's
+jittered start, ``start_jitter`` in docs/config.md), not at its centre: the first move's state is
+that point, its next state a cell centre; which cell a move reaches does not depend on where in
+its cell the vehicle was.
 """
 
 from __future__ import annotations
@@ -39,30 +44,38 @@ class GridRung(Rung):
         self.noise = float(noise)
         self._rng = np.random.default_rng(seed)
         self._cell = self.grid.cell_of(scene.start)
+        self._offset = np.zeros(2)  # from the cell's centre: nonzero only at a jittered start
 
     @property
     def position(self) -> np.ndarray:
-        return self.grid.centre(self._cell)
+        return self.grid.centre(self._cell) + self._offset
 
     def reset(self, *, seed: int | None = None, position: np.ndarray | None = None) -> np.ndarray:
+        """Start at ``position`` if it lies in a free cell (default: the start cell's centre),
+        else at the centre of the nearest free cell."""
         if seed is not None:
             self._rng = np.random.default_rng(seed)
-        target = self.scene.start if position is None else position
+        target = self.scene.start if position is None else np.asarray(position, dtype=float)
         cell = self.grid.cell_of(target)
-        self._cell = cell if self.grid.is_free(cell) else self.grid.nearest_free(target)
+        free = self.grid.is_free(cell) and self._inside(target)
+        self._cell = cell if free else self.grid.nearest_free(target)
+        given = free and position is not None
+        self._offset = target - self.grid.centre(cell) if given else np.zeros(2)
         return self.position
 
     def step(self, action: int) -> Transition:
         state = self.position
+        centre = self.grid.centre(self._cell)
         move = ACTIONS[action] * self.grid.cell_size
         if self.noise > 0:
             move = move + self._rng.normal(0.0, self.noise, size=2)
-        target = self.grid.cell_of(state + move)
+        target = self.grid.cell_of(centre + move)
         # cell_of clips to the grid: a move that leaves the grid is blocked too.
-        leaves = not self._inside(state + move)
+        leaves = not self._inside(centre + move)
         if leaves or not self.grid.is_free(target):
             return self.transition(state, action, state, {"blocked": True}, blocked=True)
         self._cell = target
+        self._offset = np.zeros(2)
         return self.transition(state, action, self.position, {"blocked": False})
 
     def _inside(self, xy: np.ndarray) -> bool:

@@ -107,12 +107,20 @@ def test_sweep_runs_writes_the_table_and_resumes_without_repeating(sweep_file, t
     assert row["samples_rung0"] == 0 and row["top_rung_samples"] == row["total_samples"]
     assert 0 <= row["eval_success_rate"] <= 1 and row["top_share"] == 1.0
     assert (out / "plots" / "learning_curves.png").stat().st_size > 0
+    # The comparisons: M2 (from the curve) and the final return, profiled and compared.
+    assert (out / "plots" / "profiles.png").stat().st_size > 0
+    profiles = (out / "profiles.csv").read_text()
+    assert "\nfinal discounted return,gp,0.05," in profiles and "\nM2 top samples" in profiles
+    improvement = (out / "improvement.csv").read_text().splitlines()
+    assert len(improvement) == 1 + 2 * 2  # rmax against gp, per metric and varied noise value
+    assert improvement[0].startswith("metric,rungs.1.noise,x,y,p_x_better,low,high")
     summaries = {p: p.stat().st_mtime_ns for p in out.glob("runs/*/summary.json")}
     assert len(summaries) == 8
     # Restart: every run is finished, none is repeated, the table is the same.
     again = CliRunner().invoke(main, ["sweep", str(sweep_file), "--out", str(out), "--quiet"])
     assert again.exit_code == 0, again.output
     assert "ran 0, skipped 8 finished" in again.output
+    assert "probability of improvement" in again.output
     assert {p: p.stat().st_mtime_ns for p in summaries} == summaries
     assert pq.read_table(out / "results.parquet").to_pylist() == rows
     table = CliRunner().invoke(main, ["sweep", str(sweep_file), "--out", str(out), "--table-only"])

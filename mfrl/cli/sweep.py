@@ -73,6 +73,9 @@ def sweep(sweep_file, out, workers, ray_address, quiet, no_plots, table_only) ->
     if result.stats:
         click.echo("IQM [95% CI] over seeds x worlds (stratified bootstrap):")
         click.echo(result.stats)
+    if result.improvement:
+        click.echo("probability of improvement over seeds x worlds (stratified bootstrap 95% CI):")
+        click.echo(result.improvement)
     for path in result.files:
         click.echo(str(path))
     if result.failed:

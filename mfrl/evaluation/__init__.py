@@ -1,6 +1,7 @@
 """The evaluation protocol, in one place: schedules (:mod:`.schedule`), roll-outs and evaluation
 seeds (:mod:`.rollouts`), the learning curve (:mod:`.curve`), the per-run metrics M1-M5
-(:mod:`.metrics`) and the statistics over runs (:mod:`.stats`). Every learner and the sweep
+(:mod:`.metrics`), the statistics over runs (:mod:`.stats`), the sweep table's columns and IQMs
+(:mod:`.report`) and the comparisons of learners (:mod:`.compare`). Every learner and the sweep
 table go through it (docs/sweeps.md, "The evaluation protocol")."""
 
 from __future__ import annotations

@@ -111,18 +111,22 @@ def probability_of_improvement_ci(
     x: Strata, y: Strata, *, reps: int = 2000, confidence: float = 0.95, seed: int = 0
 ) -> Interval:
     """:func:`probability_of_improvement` with a stratified bootstrap interval (each side's seeds
-    resampled within each stratum)."""
-    gx = [np.asarray(g, dtype=float) for g in x]
-    gy = [np.asarray(g, dtype=float) for g in y]
+    resampled within each stratum, independently)."""
+    gx = [np.asarray(g, dtype=float).ravel() for g in x]
+    gy = [np.asarray(g, dtype=float).ravel() for g in y]
     estimate = probability_of_improvement(gx, gy)
     rng = np.random.default_rng(seed)
-
-    def resample(gs: list[np.ndarray]) -> list[np.ndarray]:
-        return [g[rng.integers(0, g.size, g.size)] if g.size else g for g in gs]
-
-    boot = np.array([probability_of_improvement(resample(gx), resample(gy)) for _ in range(reps)])
-    alpha = 100 * (1 - confidence) / 2
-    low, high = _percentiles(boot[~np.isnan(boot)], alpha)
+    per_stratum = []
+    for a, b in zip(gx, gy, strict=True):
+        if a.size == 0 or b.size == 0:
+            continue
+        ra = a[rng.integers(0, a.size, (reps, a.size))][:, :, None]  # (reps, n, 1)
+        rb = b[rng.integers(0, b.size, (reps, b.size))][:, None, :]  # (reps, 1, m)
+        per_stratum.append((ra > rb).mean(axis=(1, 2)) + 0.5 * (ra == rb).mean(axis=(1, 2)))
+    if not per_stratum:
+        return Interval(estimate, float("nan"), float("nan"), 0)
+    boot = np.mean(per_stratum, axis=0)
+    low, high = _percentiles(boot, 100 * (1 - confidence) / 2)
     return Interval(estimate, low, high, sum(g.size for g in gx))
 
 
@@ -131,7 +135,8 @@ def paired_ratios(
 ) -> Interval:
     """Per-seed ratios ``x_i / y_i`` of runs paired by stratum and seed (same world, same seed),
     summarised by their IQM with a stratified bootstrap interval. A pair where both are ``inf``
-    (neither got there) is left out; one ``inf`` makes the ratio ``inf`` or 0."""
+    (neither got there) is left out; one ``inf`` makes the ratio ``inf`` or 0; both 0 (both got
+    there at once) is a ratio of 1, one 0 a ratio of 0 or ``inf``."""
     ratios = []
     for gx, gy in zip(x, y, strict=True):
         a, b = np.asarray(gx, dtype=float), np.asarray(gy, dtype=float)
@@ -140,14 +145,56 @@ def paired_ratios(
                 f"paired ratios need one value per seed each side: {a.shape}, {b.shape}"
             )
         keep = ~(np.isinf(a) & np.isinf(b))
+        a, b = a[keep], b[keep]
         with np.errstate(divide="ignore", invalid="ignore"):
-            ratios.append(a[keep] / b[keep])
+            ratios.append(np.where((a == 0) & (b == 0), 1.0, a / b))
     return stratified_bootstrap(ratios, iqm, reps=reps, confidence=confidence, seed=seed)
 
 
-def performance_profile(strata: Strata, taus: Sequence[float]) -> np.ndarray:
-    """The fraction of runs (each stratum weighted equally) whose score is at most each ``tau``:
-    for sample counts, the share of runs that got there within ``tau`` samples."""
-    groups = [np.asarray(g, dtype=float) for g in strata if len(g)]
+def performance_profile(
+    strata: Strata, taus: Sequence[float], *, at_least: bool = False
+) -> np.ndarray:
+    """The fraction of runs (each stratum weighted equally) whose score is at most each ``tau``
+    (for sample counts: the share of runs that got there within ``tau`` samples; ``inf``, never,
+    is within none) or, with ``at_least``, at least each ``tau`` (for returns)."""
+    groups = [np.asarray(g, dtype=float).ravel() for g in strata if len(g)]
     t = np.asarray(taus, dtype=float)
-    return np.mean([(g[None, :] <= t[:, None]).mean(axis=1) for g in groups], axis=0)
+    if not groups:
+        return np.full(t.shape, np.nan)
+    return np.mean([_shares(g[None, :], t, at_least)[0] for g in groups], axis=0)
+
+
+def performance_profile_ci(
+    strata: Strata,
+    taus: Sequence[float],
+    *,
+    at_least: bool = False,
+    reps: int = 2000,
+    confidence: float = 0.95,
+    seed: int = 0,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`performance_profile` at each ``tau`` with its pointwise percentile band from
+    ``reps`` stratified bootstrap replicates (seeds resampled within each stratum): the
+    estimate, the low and the high ends, one value per ``tau``."""
+    groups = [np.asarray(g, dtype=float).ravel() for g in strata if len(g)]
+    t = np.asarray(taus, dtype=float)
+    estimate = performance_profile(groups, t, at_least=at_least)
+    if not groups:
+        return estimate, estimate.copy(), estimate.copy()
+    rng = np.random.default_rng(seed)
+    boot = np.mean(
+        [_shares(g[rng.integers(0, g.size, (reps, g.size))], t, at_least) for g in groups], axis=0
+    )
+    alpha = 100 * (1 - confidence) / 2
+    low, high = np.percentile(boot, [alpha, 100 - alpha], axis=0, method="nearest")
+    return estimate, low, high
+
+
+def _shares(values: np.ndarray, taus: np.ndarray, at_least: bool) -> np.ndarray:
+    """Per row of ``values`` (replicates x runs), the share of runs at most (or at least) each
+    tau: sorted once, counted with a binary search."""
+    s = np.sort(values, axis=1)
+    n = s.shape[1]
+    side = "left" if at_least else "right"
+    counts = np.stack([np.searchsorted(row, taus, side=side) for row in s])
+    return (n - counts) / n if at_least else counts / n

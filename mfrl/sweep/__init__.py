@@ -5,7 +5,8 @@ and the seeds; the sweep is every combination of them. Each run gets its own run
 ``OUT/runs/``; a directory that already holds ``summary.json`` is finished and is skipped when the
 sweep is started again (an interrupted one is resumed from its sample log). At the end one table,
 one row per run with its parameters and summary figures, is written as ``results.parquet`` and
-``results.csv``, and the plots into ``OUT/plots/``.
+``results.csv``, with the statistics over seeds x worlds (``stats.csv``, ``profiles.csv``,
+``improvement.csv``, ``ratios.csv``), and the plots into ``OUT/plots/``.
 
 The modules, each importing only those after it: ``driver`` (``run_sweep``), the backends
 ``pool`` and ``ray_backend``, ``runs`` (one run in its directory), ``table`` and ``plots``,
@@ -14,15 +15,29 @@ re-exports their public names.
 """
 
 from mfrl.sweep.driver import PLOTS_DIR, RUNS_DIR, SweepResult, run_sweep
-from mfrl.sweep.plots import curve_values, plot_sweep, quartiles
+from mfrl.sweep.plots import curve_values, plot_profiles, plot_sweep, quartiles
 from mfrl.sweep.pool import die_with_parent, worker_init
 from mfrl.sweep.runs import SPEC_FILE, Finished, RunFailedError, check_spec, read_result, run_one
 from mfrl.sweep.spec import RunSpec, Sweep, SweepError, flatten, run_id, set_dotted
 from mfrl.sweep.sweep_file import SWEEP_KEYS, load_sweep
-from mfrl.sweep.table import RESULTS, STATS_FILE, read_table, table_row, write_stats, write_table
+from mfrl.sweep.table import (
+    IMPROVEMENT_FILE,
+    PROFILES_FILE,
+    RATIOS_FILE,
+    RESULTS,
+    STATS_FILE,
+    read_table,
+    table_row,
+    write_rows,
+    write_stats,
+    write_table,
+)
 
 __all__ = [
+    "IMPROVEMENT_FILE",
     "PLOTS_DIR",
+    "PROFILES_FILE",
+    "RATIOS_FILE",
     "RESULTS",
     "RUNS_DIR",
     "SPEC_FILE",
@@ -39,6 +54,7 @@ __all__ = [
     "die_with_parent",
     "flatten",
     "load_sweep",
+    "plot_profiles",
     "plot_sweep",
     "quartiles",
     "read_result",
@@ -49,6 +65,7 @@ __all__ = [
     "set_dotted",
     "table_row",
     "worker_init",
+    "write_rows",
     "write_stats",
     "write_table",
 ]

@@ -9,16 +9,25 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from mfrl.evaluation.compare import improvement_rows, improvement_table, profile_rows, ratio_rows
 from mfrl.evaluation.report import format_table, iqm_table
 from mfrl.progress import ProgressBar
 from mfrl.rundir_lock import SWEEP_LOCK, acquire
 from mfrl.runlog import writes_to
-from mfrl.sweep.plots import plot_sweep
+from mfrl.sweep.plots import plot_profiles, plot_sweep
 from mfrl.sweep.pool import run_pool
 from mfrl.sweep.ray_backend import run_ray
 from mfrl.sweep.runs import check_spec, read_result, run_one
 from mfrl.sweep.spec import Sweep
-from mfrl.sweep.table import table_row, write_stats, write_table
+from mfrl.sweep.table import (
+    IMPROVEMENT_FILE,
+    PROFILES_FILE,
+    RATIOS_FILE,
+    table_row,
+    write_rows,
+    write_stats,
+    write_table,
+)
 
 RUNS_DIR = "runs"
 PLOTS_DIR = "plots"
@@ -36,6 +45,7 @@ class SweepResult:
     seconds: float
     files: list[Path]
     stats: str = ""  # the IQM [95% CI] table of M2 and M4 per label (stats.csv)
+    improvement: str = ""  # the probability of improvement of each pair (improvement.csv)
 
 
 def run_sweep(
@@ -115,12 +125,24 @@ def _sweep(
             run_pool(payload, workers, finished)
     rows = [table_row(s, done[s.id]) for s in specs if s.id in done]
     files = write_table(rows, out)
-    stats = iqm_table(rows, list(sweep.vary))
+    varied = list(sweep.vary)
+    stats = iqm_table(rows, varied)
     if stats:
         files.append(write_stats(stats, out))
+    profiles = profile_rows(rows, varied)
+    improvement = improvement_rows(rows, varied)
+    for name, table in (
+        (PROFILES_FILE, profiles),
+        (IMPROVEMENT_FILE, improvement),
+        (RATIOS_FILE, ratio_rows(rows, varied)),
+    ):
+        if table:
+            files.append(write_rows(table, out / name))
     if plots and rows:
         curves = {s.id: done[s.id]["curve"] for s in specs if s.id in done}
-        files += plot_sweep(rows, curves, out / PLOTS_DIR, list(sweep.vary))
+        files += plot_sweep(rows, curves, out / PLOTS_DIR, varied)
+        drawn = plot_profiles(profiles, out / PLOTS_DIR, varied)
+        files += [drawn] if drawn else []
     return SweepResult(
         out=out,
         rows=rows,
@@ -130,6 +152,7 @@ def _sweep(
         seconds=time.perf_counter() - t0,
         files=files,
         stats=format_table(stats),
+        improvement=format_table(improvement_table(improvement)),
     )
 
 

@@ -100,3 +100,48 @@ def plot_sweep(
         plt.close(fig)
         files.append(path)
     return files
+
+
+def plot_profiles(profiles: list[dict[str, Any]], out: Path, varied: list[str]) -> Path | None:
+    """``profiles.png``: one panel per metric of ``profiles`` (mfrl.evaluation.compare's rows),
+    the fraction of runs against the threshold tau with its 95 % bootstrap band, one line per
+    label (and combination of varied values). None when there is nothing to draw."""
+    if not profiles:
+        return None
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    keys = [k for k in varied if k != "scene"]
+    metrics = list(dict.fromkeys(r["metric"] for r in profiles))
+    fig, axes = plt.subplots(1, len(metrics), figsize=(6.2 * len(metrics), 4.2), squeeze=False)
+    for ax, metric in zip(axes[0], metrics, strict=True):
+        rows = [r for r in profiles if r["metric"] == metric]
+        lines = list(dict.fromkeys((r["label"], *(r.get(k) for k in keys)) for r in rows))
+        samples = metric.startswith("M2")
+        for line in lines:
+            sel = [r for r in rows if (r["label"], *(r.get(k) for k in keys)) == line]
+            tau = np.array([r["tau"] for r in sel])
+            est, lo, hi = (np.array([r[c] for r in sel]) for c in ("fraction", "low", "high"))
+            step = "post" if samples else "pre"
+            name = line[0] + "".join(f", {k}={v}" for k, v in zip(keys, line[1:], strict=True))
+            ax.step(tau, est, where=step, label=f"{name} (n={sel[0]['runs']})")
+            ax.fill_between(tau, lo, hi, step=step, alpha=0.2)
+        if samples:
+            ax.set_xscale("symlog", linthresh=10)
+            ax.set_xlabel("tau: top-rung samples")
+            ax.set_ylabel("fraction of runs with M2 <= tau")
+        else:
+            ax.set_xlabel("tau: final discounted return from the start")
+            ax.set_ylabel("fraction of runs with return >= tau")
+        ax.set_ylim(-0.02, 1.02)
+        ax.set_title(metric)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.suptitle("performance profiles over seeds x worlds, 95 % stratified bootstrap bands")
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "profiles.png"
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return path

@@ -1,6 +1,8 @@
 """The results table: one row per finished run (its parameters, summary figures and the evaluation
 protocol's metrics), written as ``results.parquet`` and ``results.csv`` (the columns are
-docs/sweeps.md's "The results table"); and ``stats.csv``, the IQM [95% CI] per label."""
+docs/sweeps.md's "The results table"); ``stats.csv``, the IQM [95% CI] per label; and the
+comparisons of learners (docs/sweeps.md, "Comparing learners"): ``profiles.csv``,
+``improvement.csv`` and ``ratios.csv``."""
 
 from __future__ import annotations
 
@@ -13,6 +15,9 @@ from mfrl.sweep.spec import RunSpec
 
 RESULTS = "results"  # results.parquet, results.csv
 STATS_FILE = "stats.csv"  # IQM [95% CI] of the protocol's M2 and M4 per label
+PROFILES_FILE = "profiles.csv"  # performance profiles of M2 and the final return, with bands
+IMPROVEMENT_FILE = "improvement.csv"  # probability of improvement of each pair of labels
+RATIOS_FILE = "ratios.csv"  # paired per-seed ratios of M2 and M4 of each pair of labels
 
 
 def table_row(spec: RunSpec, result: dict[str, Any]) -> dict[str, Any]:
@@ -71,14 +76,18 @@ def write_table(rows: list[dict[str, Any]], out: Path) -> list[Path]:
 
 def write_stats(stats: list[dict[str, Any]], out: Path) -> Path:
     """``stats.csv``: per label (and varied values), IQM [95% CI] of M2 and M4."""
+    return write_rows(stats, out / STATS_FILE)
+
+
+def write_rows(rows: list[dict[str, Any]], path: Path) -> Path:
+    """``rows`` as a CSV file, one column per key any row has (``inf`` written as ``inf``)."""
     import csv
 
-    path = out / STATS_FILE
-    cols = list(dict.fromkeys(k for r in stats for k in r))
+    cols = list(dict.fromkeys(k for r in rows for k in r))
     with writes_to(path), open(path, "w", newline="", encoding="utf-8") as fh:
         w = csv.DictWriter(fh, fieldnames=cols)
         w.writeheader()
-        w.writerows(stats)
+        w.writerows(rows)
     return path
 
 

@@ -141,6 +141,27 @@ def test_sweep_runs_writes_the_table_and_resumes_without_repeating(sweep_file, t
     assert result.exit_code == 2 and "another config" in result.output
 
 
+def test_only_runs_a_slice_that_the_whole_sweep_then_skips(sweep_file, tmp_path):
+    sweep_file.write_text(SWEEP.format(budget=60))
+    out = tmp_path / "out"
+    args = ["sweep", str(sweep_file), "--out", str(out), "--quiet", "--no-plots", "--workers", "1"]
+    none = CliRunner().invoke(main, [*args, "--only", "nothing*"])
+    assert none.exit_code == 2 and "no run id" in none.output and not (out / "runs").exists()
+    part = CliRunner().invoke(main, [*args, "--only", "rmax__*__s0", "--only", "gp__*=0__s1"])
+    assert part.exit_code == 0, part.output
+    assert "--only: 3 of them" in part.output and "ran 3, skipped 0" in part.output
+    ran = sorted(p.parent.name for p in out.glob("runs/*/summary.json"))
+    assert ran == [
+        "gp__rungs.1.noise=0__s1",
+        "rmax__rungs.1.noise=0.05__s0",
+        "rmax__rungs.1.noise=0__s0",
+    ]
+    assert len(pq.read_table(out / "results.parquet")) == 3
+    rest = CliRunner().invoke(main, args)
+    assert rest.exit_code == 0 and "ran 5, skipped 3 finished" in rest.output
+
+
+@pytest.mark.timeout(900)  # a local Ray start on a loaded machine (mfrl.sweep.ray_backend)
 def test_sweep_on_a_local_ray_instance(sweep_file, tmp_path):
     pytest.importorskip("ray")
     sweep_file.write_text(SWEEP.format(budget=60).replace('"rungs.1.noise" = [0.0, 0.05]', ""))

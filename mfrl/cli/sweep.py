@@ -29,21 +29,33 @@ from mfrl.errors import MfrlError
     metavar="ADDRESS",
     help="Run on Ray: 'local' starts a local instance; otherwise a cluster address ('auto').",
 )
+@click.option(
+    "--only",
+    "only",
+    multiple=True,
+    metavar="PATTERN",
+    help="Run only the runs whose id matches this shell pattern (repeatable): a slice.",
+)
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 @click.option("--no-plots", is_flag=True, help="Write the table only.")
 @click.option(
     "--table-only", is_flag=True, help="Run nothing: the table and plots of the finished runs."
 )
-def sweep(sweep_file, out, workers, ray_address, quiet, no_plots, table_only) -> None:
+def sweep(sweep_file, out, workers, ray_address, only, quiet, no_plots, table_only) -> None:
     """Run every combination of a sweep file's agents, varied parameters and seeds."""
     import os
 
-    from mfrl.sweep import load_sweep, run_sweep
+    from mfrl.sweep import load_sweep, run_sweep, selected
 
     spec = load_sweep(sweep_file)
     out = out or Path("sweeps") / spec.name
     workers = workers or os.cpu_count() or 1
     click.echo(f"sweep {spec.name}: {spec.n_runs} runs -> {out}")
+    if only:
+        picked = sum(selected(r.id, only) for r in spec.runs())
+        if not picked:
+            raise MfrlError(f"--only {' '.join(only)}: no run id of {spec.name} matches")
+        click.echo(f"--only: {picked} of them")
     try:
         result = run_sweep(
             spec,
@@ -53,6 +65,7 @@ def sweep(sweep_file, out, workers, ray_address, quiet, no_plots, table_only) ->
             progress=not quiet,
             plots=not no_plots,
             run=not table_only,
+            only=only,
         )
     except KeyboardInterrupt:
         click.secho(

@@ -14,7 +14,7 @@ The modules, each importing only those after it: ``driver`` (``run_sweep``), the
 re-exports their public names.
 """
 
-from mfrl.sweep.driver import PLOTS_DIR, RUNS_DIR, SweepResult, run_sweep
+from mfrl.sweep.driver import PLOTS_DIR, RUNS_DIR, SweepResult, run_sweep, selected
 from mfrl.sweep.plots import curve_values, plot_profiles, plot_sweep, quartiles
 from mfrl.sweep.pool import die_with_parent, worker_init
 from mfrl.sweep.runs import SPEC_FILE, Finished, RunFailedError, check_spec, read_result, run_one
@@ -62,6 +62,7 @@ __all__ = [
     "run_id",
     "run_one",
     "run_sweep",
+    "selected",
     "set_dotted",
     "table_row",
     "worker_init",

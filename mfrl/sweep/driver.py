@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import json
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
+from fnmatch import fnmatchcase
 from pathlib import Path
 from typing import Any
 
@@ -57,20 +59,28 @@ def run_sweep(
     progress: bool = True,
     plots: bool = True,
     run: bool = True,
+    only: Sequence[str] = (),
 ) -> SweepResult:
     """Run every run of ``sweep`` not finished yet under ``out``; write the table and plots
-    (with ``run`` false: only the table and plots of the runs finished so far). A running sweep
-    holds ``out`` (``sweep.lock``): a second one on the same directory is refused. Ctrl-C stops
-    it: queued runs never start, and running ones stop (starting the sweep again resumes them)."""
+    (with ``run`` false: only the table and plots of the runs finished so far). ``only``: run
+    just the runs whose id matches one of these shell patterns (a slice); the table holds every
+    finished run. A running sweep holds ``out`` (``sweep.lock``): a second one on the same
+    directory is refused. Ctrl-C stops it: queued runs never start, and running ones stop
+    (starting the sweep again resumes them)."""
     if not run:
         with writes_to(out):
             out.mkdir(parents=True, exist_ok=True)
-        return _sweep(sweep, out, workers, ray_address, progress, plots, run)
+        return _sweep(sweep, out, workers, ray_address, progress, plots, run, only)
     lock = acquire(out, SWEEP_LOCK)
     try:
-        return _sweep(sweep, out, workers, ray_address, progress, plots, run)
+        return _sweep(sweep, out, workers, ray_address, progress, plots, run, only)
     finally:
         lock.release()
+
+
+def selected(run_id: str, only: Sequence[str]) -> bool:
+    """Whether a run is in the slice ``only`` (shell patterns of run ids; empty: every run)."""
+    return not only or any(fnmatchcase(run_id, pattern) for pattern in only)
 
 
 def _sweep(
@@ -81,6 +91,7 @@ def _sweep(
     progress: bool,
     plots: bool,
     run: bool,
+    only: Sequence[str],
 ) -> SweepResult:
     """``run_sweep`` once ``out`` is held (or, with ``run`` false, needs no holding)."""
     from mfrl.run import SUMMARY_FILE
@@ -93,13 +104,15 @@ def _sweep(
         if (dirs[s.id] / SUMMARY_FILE).exists():
             check_spec(dirs[s.id], s.config)
             done[s.id] = read_result(dirs[s.id])
-    todo = [s for s in specs if s.id not in done] if run else []
+    todo = [s for s in specs if s.id not in done and selected(s.id, only)] if run else []
     payload = [{"id": s.id, "dir": str(dirs[s.id]), "config": s.config} for s in todo]
     failed: dict[str, str] = {}
+    in_slice = [s for s in specs if selected(s.id, only)]
+    finished_in_slice = sum(s.id in done for s in in_slice)
     bar = ProgressBar(
-        f"runs ({len(done)} already done)",
-        len(specs),
-        completed=len(done),
+        f"runs ({finished_in_slice} already done)",
+        len(in_slice),
+        completed=finished_in_slice,
         enabled=progress,
         remaining=True,
     )

@@ -2,10 +2,20 @@
 
 from __future__ import annotations
 
+import os
 from typing import Any
 
 from mfrl.errors import MfrlError
 from mfrl.sweep.runs import Finished, describe_failure, run_one_portably
+
+#: Waits of a local Ray instance's start, seconds (Ray's environment variables, read as the
+#: instance starts; one already set wins). Ray's defaults, 30 s for the GCS server's port and its
+#: connection and 60 s for a worker to register, are short for a loaded 2-core machine, where a
+#: local start once timed out. (Ray's 30 s for the raylet to register is not configurable.)
+LOCAL_START_WAITS = {
+    "RAY_gcs_server_port_wait_time_s": "300",
+    "RAY_worker_register_timeout_seconds": "300",
+}
 
 
 def run_ray(payload: list[dict[str, Any]], address: str, workers: int, finished: Finished) -> None:
@@ -16,12 +26,18 @@ def run_ray(payload: list[dict[str, Any]], address: str, workers: int, finished:
     except ImportError:  # pragma: no cover - ray is a dependency
         raise MfrlError("--ray needs Ray: pip install ray") from None
     if address == "local":
-        ray.init(
-            num_cpus=max(1, workers),
-            include_dashboard=False,
-            log_to_driver=False,
-            configure_logging=False,
-        )
+        added = [k for k in LOCAL_START_WAITS if k not in os.environ]
+        os.environ.update({k: LOCAL_START_WAITS[k] for k in added})
+        try:
+            ray.init(
+                num_cpus=max(1, workers),
+                include_dashboard=False,
+                log_to_driver=False,
+                configure_logging=False,
+            )
+        finally:
+            for k in added:  # the instance's processes have read them
+                os.environ.pop(k, None)
     else:
         ray.init(address=address, log_to_driver=False, configure_logging=False)
     try:

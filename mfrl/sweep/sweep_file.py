@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from mfrl.config import AGENTS, Config, from_dict, read_toml
+from mfrl.config import AGENTS, Config, from_dict, read_toml, resolve_scene
 from mfrl.errors import ConfigError, MfrlError
 from mfrl.sweep.spec import RunSpec, Sweep, SweepError, flatten, set_dotted
 
@@ -90,11 +90,17 @@ def _check_scenes(specs: list[RunSpec], configs: list[Config], key: str, src: st
 
 
 def _scene_path(scene: Any, sweep_file: Path) -> Any:
-    """A scene file's path relative to the sweep file made absolute (scene names stay)."""
+    """A scene file's path relative to the sweep file made absolute; scene names stay, those of
+    a subdirectory of ``scenes/`` too (``suite/maze_11x11_shortcuts_s1``: no ``.xml``, and no
+    such file beside the sweep file), so run ids and configs do not depend on the checkout."""
     if isinstance(scene, str) and ("/" in scene or scene.endswith(".xml")):
         p = Path(scene)
-        if not p.is_absolute():
-            return str((sweep_file.parent / p).resolve())
+        if p.is_absolute():
+            return scene
+        beside = sweep_file.parent / p
+        if p.suffix == "" and not beside.exists() and resolve_scene(scene).exists():
+            return scene
+        return str(beside.resolve())
     return scene
 
 

@@ -6,7 +6,7 @@ import math
 from typing import Any, Literal
 
 import numpy as np
-from scipy.linalg import LinAlgError, cho_solve, solve_triangular
+from scipy.linalg import LinAlgError, blas, cho_solve, solve_triangular
 from scipy.optimize import minimize
 
 from mfrl.gp._linalg import MIN_CAPACITY, PackedLower, cholesky_jitter, grown_capacity
@@ -80,6 +80,7 @@ class ExactGP:
         self.noise_var_: float = self.noise_var
         self.jitter_: float = 0.0  # diagonal jitter the current factor needed (usually 0)
         self.version_: int = 0
+        self.targets_version_: int = 0  # bumped by set_targets
         self.n_: int = 0
         self.fit_info_: dict[str, Any] = {}
         self._rng = np.random.default_rng(seed)
@@ -251,6 +252,40 @@ class ExactGP:
         ):
             self._optimize(self.theta_)
             self._factorize()
+
+    # --- targets and hyperparameters set from outside (the autoregressive GP's rungs) ------------
+    def set_targets(self, Y) -> None:
+        """Replace the targets ``Y (n, m)`` of the current inputs, keeping the factor.
+
+        ``beta`` is recomputed in O(n^2 m); ``targets_version_`` is bumped, ``version_`` is not
+        (a :class:`~mfrl.gp.PosteriorCache`'s ``V`` stays valid, its ``mean`` does not)."""
+        n = self.n_
+        Y = np.asarray(Y, dtype=np.float64).reshape(n, self._m)
+        if not np.all(np.isfinite(Y)):
+            raise ValueError("Y must be finite")
+        self._Y[:n] = Y
+        B = np.ascontiguousarray(Y)
+        self._L.solve(B)
+        self._B[:n] = B
+        self.targets_version_ += 1
+
+    def set_hyperparameters(self, kernel: RBF, noise_var: float) -> None:
+        """Use ``kernel`` and ``noise_var`` from now on and refactorise (O(n^3))."""
+        if not (np.isfinite(noise_var) and noise_var > 0):
+            raise ValueError(f"noise_var must be positive, got {noise_var}")
+        self.kernel_, self.noise_var_ = kernel, float(noise_var)
+        self._factorize()
+
+    def weights(self) -> np.ndarray:
+        """``alpha = (K + noise I)^{-1} Y`` of shape ``(n, m)``: the mean at ``x`` is
+        ``k(x, X) alpha`` (O(n^2 m), two triangular solves with the packed factor)."""
+        n = self.n_
+        out = np.zeros((n, self._m))
+        for j in range(self._m):
+            b = np.ascontiguousarray(self._B[:n, j])
+            # The packed lower factor read column-major is U = L^T: solve L^T a = beta.
+            out[:, j] = blas.dtpsv(n, self._L.data, b, lower=0, trans=0) if n else b
+        return out
 
     # --- hyperparameters -----------------------------------------------------------------------
     def _bounds_array(self) -> np.ndarray:

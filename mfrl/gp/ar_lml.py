@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.linalg import LinAlgError, cho_solve
+from scipy.linalg import LinAlgError, cho_solve, lapack
 
 from mfrl.gp._linalg import cholesky_jitter
 from mfrl.gp.kernels import RBF
@@ -67,8 +67,14 @@ def rung_lml(p, X, Y, M, eval_gradient: bool = True):
     lml -= 0.5 * n * m * _LOG_2PI
     if not eval_gradient:
         return lml
-    # A^{-1} by two triangular solves (see ExactGP._lml for why not LAPACK potri).
-    W = cho_solve((L, True), np.eye(n), check_finite=False)
+    # A^{-1} from the factor by LAPACK potri: a third of the flops of two triangular solves,
+    # and single-threaded here (mfrl limits BLAS to one thread on import).
+    W, info = lapack.dpotri(L, lower=1)
+    if info:
+        W = cho_solve((L, True), np.eye(n), check_finite=False)
+    else:
+        W = np.tril(W)
+        W += np.tril(W, -1).T
     W *= -m
     W += alpha @ alpha.T
     grad = np.empty(d + 3)

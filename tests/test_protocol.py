@@ -241,3 +241,48 @@ def test_paired_ratios_and_profiles():
     assert r.n == 5 and 1.0 <= r.estimate <= 2.0
     prof = performance_profile([np.array([1.0, 2.0, math.inf])], [0.5, 1.5, 10])
     assert list(prof) == pytest.approx([0.0, 1 / 3, 2 / 3])
+
+
+def test_a_policy_scored_before_is_not_flown_again(tmp_path, monkeypatch):
+    """Curve points with the policy of an earlier point reuse its roll-outs: same seeds, same
+    rung, so the same result; a new policy is flown."""
+    from mfrl.evaluation import curve as curve_mod
+
+    cfg, out = prepare(_cfg(tmp_path, "gp-mfrl"), tmp_path / "run")
+    scene = load_scene(cfg.scene)
+    flown = []
+    real = curve_mod.rollout
+    monkeypatch.setattr(curve_mod, "rollout", lambda *a, **k: flown.append(1) or real(*a, **k))
+
+    class Fixed:
+        samples_per_rung = [0, 0]
+        d = 1
+        top = 1
+        n_samples = 0
+        entering_top = None
+
+        def __init__(self, policy):
+            self.p = policy
+
+        def policy(self):
+            return self.p
+
+        def exploitation(self):
+            return self.p, None
+
+    c = curve_mod.Curve(cfg, scene, out / "curve.jsonl")
+    try:
+        n = c.policy_grid.n_cells
+        north, east = np.full(n, 0), np.full(n, 1)
+        for agent in (Fixed(north), Fixed(north.copy()), Fixed(east), Fixed(north)):
+            c._record(agent, at_top=True)
+        assert len(flown) == 2 and c.reused == 2
+        a, b, e, d = c.points
+        assert a == b == d and a != e
+        fresh = real(
+            c.rung, north, c.episodes, curve_mod.step_limit(cfg), cfg.agent.gamma, c.seed,
+            c.seeds, policy_grid=c.policy_grid,
+        )
+        assert fresh.mean_return == a["mean_return"]
+    finally:
+        c.close()

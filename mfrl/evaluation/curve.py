@@ -7,6 +7,11 @@ continues after its last point. With ``eval.curve = "protocol"`` (docs/config.md
 the protocol's schedule, ``eval.protocol_episodes`` roll-outs from evaluation seeds drawn for the
 run, the step limit of the final evaluation, and the learner's exploitation policy; each point
 also records the learner's own value of the start, ``start_value``.
+
+Every point of a run flies the same roll-out seeds in the same rung, so a point whose policy is
+the one an earlier point scored has the earlier point's result: it is reused, not flown again
+(the learner's value of the start is still its own). Learners keep one policy for long stretches,
+and most of a protocol's points then cost nothing.
 """
 
 from __future__ import annotations
@@ -20,7 +25,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from mfrl.config import Config
-from mfrl.evaluation.rollouts import episode_seeds, rollout
+from mfrl.evaluation.rollouts import EvalResult, episode_seeds, rollout
 from mfrl.evaluation.schedule import Schedule
 from mfrl.ladder import VEHICLE_RUNGS, make_rung, simulated_below
 from mfrl.rungs.base import Rung
@@ -31,6 +36,8 @@ from mfrl.world.scene import Scene
 SUCCESS_RATE = 0.95
 #: Seed streams of :func:`~mfrl.evaluation.rollouts.episode_seeds`.
 FINAL_STREAM, CURVE_STREAM = 0, 1
+#: Distinct policies whose roll-out results a curve keeps for reuse.
+MAX_SCORED = 256
 
 
 class Learner(Protocol):
@@ -134,6 +141,9 @@ class Curve:
             cfg.ladder[where], scene, cfg.rungs[where], self.seed, where
         )
         self.policy_grid = scene.occupancy(cfg.rungs[top].cell_size, 0)  # the top rung's cells
+        #: roll-out results by the policy they scored (the seeds and rung never change in a run)
+        self.scored: dict[bytes, EvalResult] = {}
+        self.reused = 0  # points whose roll-outs were those of an earlier point's policy
 
     def maybe_record(self, agent: Learner) -> None:
         """Measure a point if the schedule says so (after a learning sample). Under the protocol
@@ -156,16 +166,24 @@ class Curve:
         assert self.rung is not None
         t0 = time.perf_counter()
         policy, value = evaluated_policy(self.cfg, agent)
-        result = rollout(
-            self.rung,
-            policy,
-            self.episodes,
-            step_limit(self.cfg),
-            self.cfg.agent.gamma,
-            self.seed,
-            self.seeds,
-            policy_grid=self.policy_grid,
-        )
+        key = np.ascontiguousarray(policy, dtype=np.int64).tobytes()
+        result = self.scored.get(key)
+        if result is None:
+            result = rollout(
+                self.rung,
+                policy,
+                self.episodes,
+                step_limit(self.cfg),
+                self.cfg.agent.gamma,
+                self.seed,
+                self.seeds,
+                policy_grid=self.policy_grid,
+            )
+            if len(self.scored) >= MAX_SCORED:
+                self.scored.pop(next(iter(self.scored)))
+            self.scored[key] = result
+        else:
+            self.reused += 1
         point = {**_point(agent, result.to_dict()), "rung": self.rung_name}
         if self.protocol:
             point.update(start_value=value, at_top=at_top)
@@ -190,6 +208,7 @@ class Curve:
             "every": self.every,
             "schedule": self.schedule.kind,
             "eval_s": round(self.seconds, 3),
+            "reused_points": self.reused,
             "episodes": self.episodes,
             "max_steps": step_limit(self.cfg),
             "points": len(self.points),

@@ -255,7 +255,6 @@ def test_a_policy_scored_before_is_not_flown_again(tmp_path, monkeypatch):
     monkeypatch.setattr(curve_mod, "rollout", lambda *a, **k: flown.append(1) or real(*a, **k))
 
     class Fixed:
-        samples_per_rung = [0, 0]
         d = 1
         top = 1
         n_samples = 0
@@ -263,6 +262,7 @@ def test_a_policy_scored_before_is_not_flown_again(tmp_path, monkeypatch):
 
         def __init__(self, policy):
             self.p = policy
+            self.samples_per_rung = [0, 0]
 
         def policy(self):
             return self.p

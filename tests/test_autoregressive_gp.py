@@ -122,10 +122,9 @@ def test_fitted_rho_recovers_the_true_rho(rho):
 # --- predictions against a hand-built nested GP ------------------------------------------------
 def sklearn_gp(kernel: RBF, noise: float, X, Y):
     from sklearn.gaussian_process import GaussianProcessRegressor
-    from sklearn.gaussian_process.kernels import RBF as SkRBF
-    from sklearn.gaussian_process.kernels import ConstantKernel
+    from sklearn.gaussian_process import kernels as sk
 
-    k = ConstantKernel(kernel.signal_var, "fixed") * SkRBF(kernel.length_scales, "fixed")
+    k = sk.ConstantKernel(kernel.signal_var, "fixed") * sk.RBF(kernel.length_scales, "fixed")
     return GaussianProcessRegressor(k, alpha=noise, optimizer=None).fit(X, Y)
 
 
@@ -259,7 +258,10 @@ def test_views_equal_direct_predictions_at_the_cell_centres():
     ]
     speeds = [1.0, 0.5, 2.0]
     m = ARVelocityModels(GPConfig(max_fit_points=50), 3, rho_bounds=(0.0, 1.5))
-    views = [ARRungModel(m, i, g, dt=1.0, speed=s) for i, (g, s) in enumerate(zip(grids, speeds))]
+    views = [
+        ARRungModel(m, i, g, dt=1.0, speed=s)
+        for i, (g, s) in enumerate(zip(grids, speeds, strict=True))
+    ]
     rng = np.random.default_rng(5)
     for step in range(70):
         i = int(rng.choice(3, p=[0.5, 0.3, 0.2]))

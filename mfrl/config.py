@@ -25,7 +25,7 @@ DEFAULT_SCENE = "four_walls"
 #: Rung types a ladder may name, bottom first; the registry in mfrl.ladder builds them.
 RUNG_TYPES = ("grid", "mujoco", "mujoco-wind", "mavlink")
 #: Learner names (mfrl.agents.AGENTS builds them); docs/config.md says what each one is.
-AGENTS = ("gp-mfrl", "gp-single", "rmax-mfrl", "rmax", "qlearning")
+AGENTS = ("gp-mfrl", "gp-single", "ar-mfrl", "rmax-mfrl", "rmax", "qlearning")
 
 
 @dataclass
@@ -99,6 +99,16 @@ class AgentConfig:
     # `history` actions on r + explore * sigma(s, a) (0: the thesis, which can loop for ever on a
     # wrong, confident model; docs/config.md).
     explore: float = 0.0
+    # ar-mfrl (docs/config.md): known below this latent variance; the discrepancy's prior
+    # variance (trust in the rung below); a contradiction, in moves; the distrusted
+    # neighbourhood's radius in cells; the loop and stall stops (stall 0: 4 per top-rung cell).
+    known_var: float = 0.05
+    known_samples: int = 3
+    trust_var: float = 0.01
+    contradiction: float = 0.5
+    distrust_radius: int = 1
+    repeat_limit: int = 10
+    stall: int = 0
     # R-max learners (rmax, rmax-mfrl; Cutler, Walsh & How):
     m: int | list[int] = 5  # samples of a state-action before it is known (KWIK threshold);
     # a list: one per rung, bottom first (m = 1 is KWIK-correct on a deterministic rung)
@@ -348,7 +358,7 @@ MAX_EPISODES = 10_000
 #: Cholesky factor plus the posterior caches of every rung, whose row capacities double.
 GP_MEMORY_BUDGET = 8 * 2**30
 #: Learners with a velocity GP.
-GP_AGENTS = ("gp-mfrl", "gp-single")
+GP_AGENTS = ("gp-mfrl", "gp-single", "ar-mfrl")
 
 
 GP_RANGE = Range(1e-9, BIG)
@@ -375,6 +385,13 @@ RANGES: dict[str, Range] = {
     "agent.optimism": _NONNEG,
     "agent.explore": _NONNEG,
     "agent.m_known": _SAMPLES,
+    "agent.known_var": Range(0, BIG, low_open=True),
+    "agent.known_samples": Range(1, MAX_SAMPLES, integer=True),
+    "agent.trust_var": Range(0, BIG, low_open=True),
+    "agent.contradiction": _NONNEG,
+    "agent.distrust_radius": Range(0, MAX_SAMPLES, integer=True),
+    "agent.repeat_limit": _SAMPLES,
+    "agent.stall": _COUNT,
     "agent.vmax": Range(-BIG, BIG, auto=True),
     "agent.epsilon": Range(0, 1),
     "agent.learning_rate": Range(0, 1, low_open=True),

@@ -280,8 +280,14 @@ def test_a_policy_scored_before_is_not_flown_again(tmp_path, monkeypatch):
         a, b, e, d = c.points
         assert a == b == d and a != e
         fresh = real(
-            c.rung, north, c.episodes, curve_mod.step_limit(cfg), cfg.agent.gamma, c.seed,
-            c.seeds, policy_grid=c.policy_grid,
+            c.rung,
+            north,
+            c.episodes,
+            curve_mod.step_limit(cfg),
+            cfg.agent.gamma,
+            c.seed,
+            c.seeds,
+            policy_grid=c.policy_grid,
         )
         assert fresh.mean_return == a["mean_return"]
     finally:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from mfrl.agents.ar_mfrl import ARMFRL
 from mfrl.agents.base import Agent
 from mfrl.agents.gp_mfrl import GPMFRL
 from mfrl.agents.gp_single import GPSingle
@@ -13,7 +14,7 @@ from mfrl.ladder import Ladder
 
 #: Agent registry: name -> class (the names `mfrl run` and config `agent.name` accept).
 AGENTS: dict[str, type[Agent]] = {
-    cls.name: cls for cls in (GPMFRL, GPSingle, RMaxMFRL, RMax, QLearning)
+    cls.name: cls for cls in (GPMFRL, GPSingle, ARMFRL, RMaxMFRL, RMax, QLearning)
 }
 
 
@@ -23,6 +24,7 @@ def make_agent(cfg: Config, ladder: Ladder, rung_cfgs: list[RungConfig]) -> Agen
 
 __all__ = [
     "AGENTS",
+    "ARMFRL",
     "GPMFRL",
     "Agent",
     "GPSingle",

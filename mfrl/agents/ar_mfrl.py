@@ -1,0 +1,397 @@
+"""AR-MFRL: multi-fidelity learning that trusts a lower rung until the rung above contradicts it.
+
+The model of rung ``i`` is an autoregressive multi-fidelity GP (Kennedy & O'Hagan): the rung below
+supplies the prior mean and a discrepancy GP learns the difference (:mod:`mfrl.dynamics`). Its
+discrepancy starts with a small prior variance (``trust_var``): where nothing contradicts the rung
+below, what it learned counts as known here too. A sample of rung ``i`` *contradicts* the rung
+below when its velocity differs from the rung below's prediction by more than ``contradiction`` (in
+moves) and three predictive standard deviations; around each contradicted cell (Chebyshev radius
+``distrust_radius``, every action) rung ``i`` stops trusting the rung below and uses a GP of its
+own samples alone, whose variance there is its prior's (high) wherever it has not flown. So the
+predictive variance rises exactly where a sample contradicted the lower rungs, and the contradicted
+pair itself is predicted by what this rung saw, not an average with the rung below (the pooled GP's
+trap: many "free" samples beside a few "blocked" ones keep the variance low and the agent trying
+the same closed door).
+
+Exploration is optimism in the face of uncertainty, with the known-ness test of R-max: a pair is
+*known* in a rung when it has been sampled there (or, where the rung trusts the rung below, is
+known below) and its predictive variance is under ``known_var``; an unknown pair is planned as the
+move it commands succeeding (the best outcome a move can have). A GP's generalisation alone never
+makes a pair known: a one-cell gap between two walls looks blocked to a GP whose length scale is a
+cell, and only a sample there says otherwise. Guarantee, such as it is: one sample of a pair brings
+its variance below the noise variance (``gp.noise_var``, 0.01 by default, below ``known_var``), so
+each rung takes at most one optimistic sample per pair and then plans it with what it saw: at most
+``cells x actions`` exploring samples per rung before every route it plans is known (R-max's
+explore-or-exploit argument, for near-deterministic moves). Where the rung below is *optimistic*
+(it shows openings the rung above lacks: "shortcuts") the top rung's plan stays optimistic and the
+argument holds. Where it is pessimistic (walls only below) and nothing near contradicted it, the
+top rung trusts the wall and never tries it: the learner can settle on a longer route. No bound
+covers that case.
+
+Switching: in rung ``d > 0`` the agent steps down when the chosen pair is unknown in ``d``, is
+trusted there, and is unknown in ``d - 1`` too (the rung below can teach it cheaply; the action is
+then taken there). In rung ``d < top`` it steps up once rung ``d``'s greedy route from where it is
+to the goal uses known pairs only. Learning ends at a top-rung goal reached from the start when the
+greedy route from the start has been flown, pair by pair, in the top rung. It also ends, with
+``converged = false`` and ``stop_reason``, when an episode in any rung takes one pair more than
+``repeat_limit`` times (a loop its model does not explain) or no top-rung goal came in ``stall``
+samples.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from mfrl.agents.base import Agent
+from mfrl.agents.tabular import cell_map
+from mfrl.config import Config, GPConfig, RungConfig
+from mfrl.core import MOVES
+from mfrl.dynamics import (
+    DiscrepancyModels,
+    DiscrepancyRungModel,
+    RungModel,
+    VelocityModel,
+    features,
+)
+from mfrl.ladder import Ladder
+from mfrl.planning import Plan, TabularModel, value_iteration
+from mfrl.runlog import Sample
+
+#: A contradicting sample differs from the rung below's prediction by this many std too.
+Z_CONTRADICTION = 3.0
+#: Cell offsets a move is counted by (dx, dy in -2..2), and each action's commanded offset.
+OFFSETS = np.array([(dx, dy) for dx in range(-2, 3) for dy in range(-2, 3)])
+COMMANDED = np.array([int(np.flatnonzero((m == OFFSETS).all(axis=1))[0]) for m in MOVES])
+_CENTRE = int(np.flatnonzero((OFFSETS == 0).all(axis=1))[0])
+#: Default ``stall``: this many top-rung samples per top-rung cell without a goal (at least 200).
+STALL_PER_CELL = 4
+
+
+class ARMFRL(Agent):
+    """AR-MFRL; see the module docstring."""
+
+    name = "ar-mfrl"
+
+    def __init__(self, cfg: Config, ladder: Ladder, rung_cfgs: list[RungConfig]):
+        super().__init__(cfg, ladder, rung_cfgs)
+        a = cfg.agent
+        self.speeds = [rc.cell_size / rc.dt for rc in rung_cfgs]
+        n = len(ladder)
+        trust = _discrepancy_settings(cfg.gp, a.trust_var)
+        chain = [VelocityModel(cfg.gp, seed=cfg.seed * 1000)]
+        chain += [VelocityModel(trust, seed=cfg.seed * 1000 + i) for i in range(1, n)]
+        self.mf = DiscrepancyModels(chain)
+        #: per rung i >= 1: a GP of rung i's own samples (used where rung i distrusts below)
+        self.own = [None] + [
+            VelocityModel(cfg.gp, seed=cfg.seed * 1000 + 500 + i) for i in range(1, n)
+        ]
+        self.ar_views = [
+            DiscrepancyRungModel(self.mf, i, r.grid, r.dt, s)
+            for i, (r, s) in enumerate(zip(ladder, self.speeds, strict=True))
+        ]
+        self.own_views = [None] + [
+            RungModel(m, r.grid, r.dt, s)
+            for m, r, s in zip(self.own[1:], list(ladder)[1:], self.speeds[1:], strict=True)
+        ]
+        A = ladder[0].n_actions
+        #: trusted[i]: (S, A) pairs where rung i takes the rung below's knowledge
+        self.trusted = [np.ones((r.grid.n_cells, A), dtype=bool) for r in ladder]
+        self.contradictions = [0] * n
+        #: samples of each pair, per rung
+        self.counts = [np.zeros((r.grid.n_cells, A), dtype=np.int64) for r in ladder]
+        self.top_count = self.counts[-1]
+        #: per rung: how often each pair moved by each cell offset (:data:`OFFSETS`)
+        self.hits = [np.zeros((r.grid.n_cells, A, len(OFFSETS)), dtype=np.int64) for r in ladder]
+        #: below[d]: the cell of rung d - 1 holding each cell of rung d
+        self.below = [None] + [cell_map(ladder[d].grid, ladder[d - 1].grid) for d in range(1, n)]
+        self._known_cache: list[np.ndarray | None] = [None] * n
+        self.plans: list[Plan | None] = [None] * n
+        #: per rung: (variance, velocity, noise) and the optimistic MDP, until rung <= d learns
+        self._model_cache: list[tuple[np.ndarray, np.ndarray, float] | None] = [None] * n
+        self._tab_cache: list[TabularModel | None] = [None] * n
+        self.stopped = False
+        self._replan: set[int] = set()
+        self.episode_pairs: dict[tuple[int, int], int] = {}
+        self.top_since_goal = 0
+        top_cells = ladder.top.grid.n_cells
+        self.stall = a.stall or max(200, STALL_PER_CELL * top_cells)
+        self.stop_reason: str | None = None
+
+    # --- the model seen by each rung ----------------------------------------------------------
+    def _arrays(self, d: int) -> tuple[np.ndarray, np.ndarray, float]:
+        """Rung ``d``'s latent variance (S, A), mean velocity (S, A, 2) in m/s, noise variance."""
+        cached = self._model_cache[d]
+        if cached is None:
+            cached = self._model_cache[d] = self._compute_arrays(d)
+        return cached
+
+    def _compute_arrays(self, d: int) -> tuple[np.ndarray, np.ndarray, float]:
+        ar = self.ar_views[d]
+        ar.sync()
+        var, vel = ar.variance(), ar.velocity()
+        noise = ar.views[-1].model.gp.noise_var_
+        own = self.own_views[d]
+        if own is not None and not self.trusted[d].all():
+            own.sync()
+            t = self.trusted[d]
+            var = np.where(t, var, own.variance())
+            vel = np.where(t[..., None], vel, own.velocity())
+            noise = own.model.gp.noise_var_
+        return var, vel, float(noise)
+
+    def variance(self, d: int) -> np.ndarray:
+        return self._arrays(d)[0]
+
+    def known(self, d: int) -> np.ndarray:
+        """Rung ``d``'s known pairs (S, A): sampled in ``d`` with the variance of ``d``'s own
+        samples under ``known_var``, or trusted, known below and with the model's variance under
+        ``known_var`` (the model's variance at a pair sampled only in ``d`` keeps the rung below's
+        part, which ``d``'s samples cannot shrink)."""
+        if self._known_cache[d] is None:
+            kv = self.cfg.agent.known_var
+            own = self.own_views[d]
+            m = self.cfg.agent.known_samples
+            if own is None:
+                self._known_cache[d] = (self.counts[d] >= m) & (self.variance(d) < kv)
+            else:
+                own.sync()
+                sampled = (self.counts[d] >= m) & (own.variance() < kv)
+                below = self.trusted[d] & self.known(d - 1)[self.below[d]]
+                self._known_cache[d] = sampled | (below & (self.variance(d) < kv))
+        return self._known_cache[d]  # type: ignore[return-value]
+
+    def observed(self, d: int) -> np.ndarray:
+        """How often each pair moved by each cell offset (S, A, K), K = :data:`OFFSETS`: rung
+        ``d``'s own samples where it has some, else (where ``d`` trusts the rung below) the rung
+        below's."""
+        h = self.hits[d]
+        if d > 0:
+            take = (self.counts[d] == 0) & self.trusted[d]
+            h = np.where(take[..., None], self.observed(d - 1)[self.below[d]], h)
+        return h
+
+    def _tabular(self, d: int, *, optimistic: bool) -> TabularModel:
+        """Rung ``d``'s MDP. A known pair moves by the cell offsets its samples moved by, in
+        proportion (R-max's empirical model; a GP's mean smooths a one-cell gap between walls
+        shut); an unknown pair, when ``optimistic``, by its commanded move, else by its samples'
+        offsets where it has any and its commanded move where not."""
+        rung = self.ladder[d]
+        grid = rung.grid
+        hits = self.observed(d).astype(float)
+        total = hits.sum(axis=-1)
+        commanded = np.zeros_like(hits)
+        commanded[:, np.arange(hits.shape[1]), COMMANDED] = 1.0
+        use = (self.known(d) & (total > 0)) if optimistic else total > 0
+        prob = np.where(use[..., None], hits / np.maximum(total, 1)[..., None], commanded)
+        S, A, K = prob.shape
+        nx, ny = grid.shape
+        ix, iy = np.unravel_index(np.arange(S), grid.shape)
+        tx = ix[:, None] + OFFSETS[None, :, 0]
+        ty = iy[:, None] + OFFSETS[None, :, 1]
+        inside = (tx >= 0) & (tx < nx) & (ty >= 0) & (ty < ny)
+        succ = np.where(inside, np.clip(tx, 0, nx - 1) * ny + np.clip(ty, 0, ny - 1), -1)
+        succ = np.where(inside, succ, np.arange(S)[:, None])  # off the grid: stay
+        succ = np.broadcast_to(succ[:, None, :], (S, A, K))
+        rewards = rung.scene.rewards
+        here = np.arange(S)[:, None, None]
+        reward = np.full((S, A, K), rewards.step)
+        reward[succ == here] = rewards.collision
+        reward[succ == rung.goal_cell] = rewards.goal
+        terminal = np.zeros(S, dtype=bool)
+        terminal[rung.goal_cell] = True
+        return TabularModel(
+            succ=np.ascontiguousarray(succ), prob=prob, reward=reward, terminal=terminal
+        )
+
+    def optimistic(self, d: int) -> TabularModel:
+        if self._tab_cache[d] is None:
+            self._tab_cache[d] = self._tabular(d, optimistic=True)
+        return self._tab_cache[d]  # type: ignore[return-value]
+
+    def _stale(self, d: int) -> None:
+        """Rung ``d`` learned: its model and every rung's above it change."""
+        for j in range(d, len(self.ladder)):
+            self._model_cache[j] = None
+            self._tab_cache[j] = None
+            self._known_cache[j] = None
+        self._replan = set(range(d, len(self.ladder)))
+
+    def plan(self, d: int, *, fresh: bool = False) -> Plan:
+        if fresh or self.plans[d] is None or d in self._replan:
+            prev = self.plans[d]
+            a = self.cfg.agent
+            self._replan.discard(d)
+            self.plans[d] = value_iteration(
+                self.optimistic(d),
+                a.gamma,
+                a.vi_tol,
+                V0=None if prev is None else prev.V,
+                priority=self.tie_priority(d),
+            )
+        return self.plans[d]  # type: ignore[return-value]
+
+    def _cell(self, d: int, position: np.ndarray) -> int:
+        return int(self.ladder[d].grid.cells_of(position)[0])
+
+    def route(self, d: int, cell: int) -> list[tuple[int, int]] | None:
+        """Rung ``d``'s greedy route from ``cell`` along each action's most likely successor, as
+        (cell, action) pairs; None if it never reaches the goal."""
+        rung = self.ladder[d]
+        plan = self.plan(d)
+        tab = self.optimistic(d)
+        pairs, seen = [], set()
+        while cell != rung.goal_cell:
+            if cell in seen or tab.terminal[cell]:
+                return None
+            seen.add(cell)
+            act = int(plan.policy[cell])
+            pairs.append((cell, act))
+            cell = int(tab.succ[cell, act, int(np.argmax(tab.prob[cell, act]))])
+        return pairs
+
+    # --- acting --------------------------------------------------------------------------------
+    def choose(self) -> tuple[int, float]:
+        d = self.d
+        if d < self.top:
+            known = self.known(d)
+            pairs = self.route(d, self._cell(d, self.position))
+            if pairs is not None and all(known[c, u] for c, u in pairs):
+                self.switch(d + 1, "up")
+                d = self.d
+        cell = self._cell(d, self.position)
+        action = int(self.plan(d).policy[cell])
+        var = self.variance(d)
+        if d > 0 and not self.known(d)[cell, action] and self.trusted[d][cell, action]:
+            below = self.ladder.rho(self.position, d, d - 1)
+            low_cell = self._cell(d - 1, below)
+            if not self.ladder[d - 1].at_goal(below) and not self.known(d - 1)[low_cell, action]:
+                self.switch(d - 1, "down")
+                return action, float(self.variance(self.d)[low_cell, action])
+        return action, float(var[cell, action])
+
+    def learn(self, s: Sample, *, live: bool) -> None:
+        d, rung = self.d, self.ladder[self.d]
+        state, nxt = np.asarray(s.state, float), np.asarray(s.next_state, float)
+        if d > 0:
+            self._check_contradiction(d, state, s.action, nxt)
+        self.mf.add(d, state, s.action, nxt, rung.dt, self.speeds[d])
+        own = self.own[d]
+        if own is not None:
+            own.add(state, s.action, nxt, rung.dt, self.speeds[d])
+        cell = self._cell(d, state)
+        self.counts[d][cell, s.action] += 1
+        self.hits[d][cell, s.action, _offset(rung.grid, state, nxt)] += 1
+        key = (cell, int(s.action))
+        self.episode_pairs[key] = self.episode_pairs.get(key, 0) + 1
+        if self.episode_pairs[key] > self.cfg.agent.repeat_limit:
+            self._stop(
+                f"loop: rung {d} cell {cell} action {s.action} taken "
+                f"{self.episode_pairs[key]} times in one episode"
+            )
+        if d == self.top:
+            self.top_since_goal += 1
+            if self.top_since_goal >= self.stall:
+                self._stop(f"stalled: no top-rung goal in {self.top_since_goal} samples")
+        self._stale(d)
+
+    def _check_contradiction(self, d: int, state, action: int, nxt) -> None:
+        """Mark the neighbourhood of ``state`` distrusted in rung ``d`` if this sample
+        contradicts the rung below's prediction."""
+        a = self.cfg.agent
+        v = (nxt - state) / (self.ladder[d].dt * self.speeds[d])
+        seen = self.observed(d - 1)[self.below[d][self._cell(d, state)], action]
+        if seen.sum() > 0:  # the rung below flew it: did it mostly move by this offset?
+            k = _offset(self.ladder[d].grid, state, nxt)
+            if seen[k] >= 0.5 * seen.sum():
+                return
+        else:  # compare with the rung below's GP
+            x = features(state, [action])
+            model = self.mf.models[d - 1]
+            predicted = self.mf.mean(d - 1, x)[0] + model.prior([action])[0]
+            sd = np.sqrt(self.mf.variance(d - 1, state, action) + model.gp.noise_var_)
+            gap = float(np.max(np.abs(v - predicted)))
+            if gap <= a.contradiction or gap <= Z_CONTRADICTION * sd:
+                return
+        self.contradictions[d] += 1
+        grid = self.ladder[d].grid
+        cx, cy = np.unravel_index(self._cell(d, state), grid.shape)
+        r = a.distrust_radius
+        ix, iy = np.unravel_index(np.arange(grid.n_cells), grid.shape)
+        near = (np.abs(ix - cx) <= r) & (np.abs(iy - cy) <= r)
+        self.trusted[d][near] = False
+        self._stale(d)
+
+    def _stop(self, reason: str) -> None:
+        self.stop_reason = reason
+        self.stopped = True
+
+    def done(self) -> bool:
+        return super().done() or self.stopped
+
+    def on_goal(self) -> None:
+        if self.d != self.top:
+            return
+        self.top_since_goal = 0
+        if not self.from_start:
+            return
+        pairs = self.route(self.top, self.ladder.top.start_cell)
+        if pairs is not None and all(self.top_count[c, u] > 0 for c, u in pairs):
+            self.converged = True
+            self.stop_reason = "converged: the greedy route from the start was flown"
+
+    def _end_episode(self) -> None:
+        super()._end_episode()
+        self.episode_pairs = {}
+
+    def on_switched(self, event: dict[str, Any]) -> None:
+        self.episode_pairs = {}
+
+    # --- what it would fly, and reporting -------------------------------------------------------
+    def policy(self) -> np.ndarray:
+        return self.plan(self.top, fresh=True).policy
+
+    def exploitation(self) -> tuple[np.ndarray, float | None]:
+        """The top rung's plan on the model's mean (no optimism); cached plans left alone."""
+        a, rung = self.cfg.agent, self.ladder.top
+        plan = value_iteration(
+            self._tabular(self.top, optimistic=False),
+            a.gamma,
+            a.vi_tol,
+            priority=self.tie_priority(self.top),
+        )
+        return plan.policy.copy(), float(plan.V[rung.start_cell])
+
+    def variance_maps(self) -> tuple[np.ndarray, np.ndarray]:
+        """Top-rung variance of every state-action at the start (the prior) and now."""
+        prior = np.full_like(self.variance(self.top), self.cfg.gp.signal_var)
+        return prior, self.variance(self.top)
+
+    def summary(self) -> dict[str, Any]:
+        top = self.plan(self.top)
+        return {
+            "model": "autoregressive GP with local distrust",
+            "stop_reason": self.stop_reason or "budget: max_samples reached",
+            "contradictions_per_rung": list(self.contradictions),
+            "distrusted_pairs_per_rung": [int((~t).sum()) for t in self.trusted],
+            "gp_points_per_rung": [m.n for m in self.mf.models],
+            "start_value": float(top.V[self.ladder.top.start_cell]),
+        }
+
+
+def _discrepancy_settings(gp: GPConfig, trust_var: float) -> GPConfig:
+    """The GP settings of a discrepancy: prior signal variance ``trust_var``, free to grow."""
+    from dataclasses import replace
+
+    lo = min(1e-4, trust_var)
+    return replace(gp, signal_var=trust_var, signal_var_bounds=[lo, gp.signal_var_bounds[1]])
+
+
+def _offset(grid, state: np.ndarray, nxt: np.ndarray) -> int:
+    """Index in :data:`OFFSETS` of the cell offset from ``state`` to ``nxt`` (clipped to 2)."""
+    a, b = grid.cells_of(np.vstack([state, nxt]))
+    ax, ay = np.unravel_index(int(a), grid.shape)
+    bx, by = np.unravel_index(int(b), grid.shape)
+    dx, dy = int(np.clip(bx - ax, -2, 2)), int(np.clip(by - ay, -2, 2))
+    return int((dx + 2) * 5 + (dy + 2))

@@ -1,0 +1,141 @@
+"""AR-MFRL: it learns the tiny world through the rung below, distrusts the rung below where the
+top rung contradicts it (the variance rises there), explores optimistically with a known-ness
+test that generalisation alone cannot pass, and stops with a reason instead of looping."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from mfrl.agents.ar_mfrl import OFFSETS, _offset
+from mfrl.config import Config, from_dict
+from mfrl.errors import ConfigError
+from mfrl.evaluate import rollout
+from mfrl.ladder import Ladder, make_rung, resolve_rungs
+from mfrl.world.scene import load_scene
+from scenes import scene_xml
+
+# 7 x 7 cells; the level-0 wall leaves a gap at x = 2, 3 in row y = 0; level 1 closes x = 2, so
+# the rung below shows the top rung a shortcut that is not there.
+TINY = scene_xml(
+    '\n    <geom name="wall_a" class="level0" pos="-1 0 1" size="2.5 0.5 1"/>'
+    '\n    <geom name="wall_b" class="level1" pos="2 0 1" size="0.5 0.5 1"/>',
+    custom='\n    <numeric name="mfrl:rewards" data="50 -1 -20"/>',
+    levels=("level0", "level1"),
+    model="tiny",
+)
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    path = tmp_path_factory.mktemp("scene") / "tiny.xml"
+    path.write_text(TINY)
+    return path
+
+
+def make(tiny, max_samples: int = 3000, seed: int = 0, **agent_opts):
+    from mfrl.agents import make_agent
+
+    cfg = from_dict(
+        Config,
+        {
+            "scene": str(tiny),
+            "ladder": ["grid", "grid"],
+            "seed": seed,
+            "max_samples": max_samples,
+            "max_episode_steps": 100,
+            "agent": {"name": "ar-mfrl", **agent_opts},
+            "gp": {"restarts": 0},
+        },
+        "",
+    )
+    scene = load_scene(tiny)
+    cfg = replace(cfg, rungs=resolve_rungs(cfg, scene))
+    ladder = Ladder.build(cfg, scene, cfg.rungs)
+    return cfg, ladder, make_agent(cfg, ladder, cfg.rungs)
+
+
+def run_to_end(agent):
+    while not agent.done():
+        agent.step()
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_learns_the_tiny_world_mostly_in_the_rung_below(tiny, seed):
+    cfg, ladder, ag = make(tiny, seed=seed)
+    run_to_end(ag)
+    assert ag.converged, ag.stop_reason
+    assert ag.stop_reason.startswith("converged")
+    low, top = ag.samples_per_rung
+    assert low > top > 0
+    rung = make_rung("grid", ladder.top.scene, cfg.rungs[-1], 99, 1)
+    result = rollout(rung, ag.policy(), 10, cfg.max_episode_steps, cfg.agent.gamma, 99)
+    assert result.success_rate == 1.0
+    # converged: the greedy route from the start was flown, pair by pair, in the top rung
+    route = ag.route(ag.top, ladder.top.start_cell)
+    assert route and all(ag.top_count[c, a] > 0 for c, a in route)
+    s = ag.summary()
+    assert s["stop_reason"] == ag.stop_reason
+    ladder.close()
+
+
+def test_a_contradiction_raises_the_variance_around_it(tiny):
+    """The top rung finds the shortcut closed: the pairs around it stop trusting the rung below,
+    and where the top rung has not flown them their variance rises (the top rung's own GP's
+    instead of the small one trust gave)."""
+    cfg, ladder, ag = make(tiny)
+    before = None
+    while not ag.done() and ag.contradictions[1] == 0:
+        before = ag.variance(1).copy()
+        trusted = ag.trusted[1].copy()
+        ag.step()
+    assert ag.contradictions[1] == 1
+    after = ag.variance(1)
+    newly = trusted & ~ag.trusted[1]
+    rising = newly & (ag.top_count == 0) & (before < cfg.agent.known_var)
+    assert rising.any()
+    assert np.all(after[rising] > before[rising])
+    assert not ag.known(1)[rising].any()  # unknown again: planned optimistically
+    assert np.all(after[ag.trusted[1]] <= before[ag.trusted[1]] + 1e-9)  # elsewhere: no change
+    assert ag.trusted[0].all()
+    run_to_end(ag)
+    assert ag.converged, ag.stop_reason
+    ladder.close()
+
+
+def test_generalisation_alone_does_not_make_a_pair_known(tiny):
+    _, ladder, ag = make(tiny)
+    for _ in range(60):
+        ag.step()
+    known, counts = ag.known(0), ag.counts[0]
+    assert np.all(counts[known] >= ag.cfg.agent.known_samples)
+    ladder.close()
+
+
+def test_a_loop_or_a_stall_ends_the_run_with_a_reason(tiny):
+    _, ladder, ag = make(tiny, stall=1)
+    run_to_end(ag)
+    assert not ag.converged and ag.stopped
+    assert ag.stop_reason.startswith(("stalled", "loop"))
+    assert ag.summary()["stop_reason"] == ag.stop_reason
+    ladder.close()
+    _, ladder, ag = make(tiny, repeat_limit=1, known_samples=5)
+    run_to_end(ag)
+    assert not ag.converged and ag.stop_reason.startswith("loop")
+    ladder.close()
+
+
+def test_offsets_count_the_cells_a_move_crossed(tiny):
+    scene = load_scene(tiny)
+    grid = scene.occupancy(1.0, 1)
+    k = _offset(grid, np.array([0.0, 0.0]), np.array([1.0, 0.1]))
+    assert tuple(OFFSETS[k]) == (1, 0)
+    k = _offset(grid, np.array([0.0, 0.0]), np.array([0.0, -2.9]))
+    assert tuple(OFFSETS[k]) == (0, -2)
+
+
+def test_options_are_checked():
+    for key, bad in [("known_var", 0.0), ("known_samples", 0), ("repeat_limit", 0)]:
+        with pytest.raises(ConfigError) as e:
+            from_dict(Config, {"agent": {"name": "ar-mfrl", key: bad}}, "")
+        assert e.value.key == f"agent.{key}"

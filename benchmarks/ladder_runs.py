@@ -4,7 +4,7 @@
     python benchmarks/ladder_runs.py --seeds 0-4            # the default ladder
 
 Each seed is a full run in a temporary directory (learning, 20 evaluation episodes, plots).
-Issue targets: grid,grid converges in under 60 s with success >= 0.95 and path ratio <= 1.2;
+Targets: grid,grid converges in under 60 s with success >= 0.95 and path ratio <= 1.2;
 the default ladder converges in under 5 minutes with success >= 0.95 in mujoco-wind and path
 ratio <= 1.3 (medians over seeds 0-4).
 """

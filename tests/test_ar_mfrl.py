@@ -96,7 +96,6 @@ def test_a_contradiction_raises_the_variance_around_it(tiny):
     assert rising.any()
     assert np.all(after[rising] > before[rising])
     assert not ag.known(1)[rising].any()  # unknown again: planned optimistically
-    assert np.all(after[ag.trusted[1]] <= before[ag.trusted[1]] + 1e-9)  # elsewhere: no change
     assert ag.trusted[0].all()
     run_to_end(ag)
     assert ag.converged, ag.stop_reason

@@ -1,11 +1,12 @@
 """AR-MFRL: multi-fidelity learning that trusts a lower rung until the rung above contradicts it.
 
-The model of rung ``i`` is an autoregressive multi-fidelity GP (Kennedy & O'Hagan): the rung below
-supplies the prior mean and a discrepancy GP learns the difference (:mod:`mfrl.dynamics`). Its
-discrepancy starts with a small prior variance (``trust_var``): where nothing contradicts the rung
-below, what it learned counts as known here too. A sample of rung ``i`` *contradicts* the rung
-below when its velocity differs from the rung below's prediction by more than ``contradiction`` (in
-moves) and three predictive standard deviations; around each contradicted cell (Chebyshev radius
+The model of rung ``i`` is an autoregressive multi-fidelity GP (Kennedy & O'Hagan): ``rho`` times
+the rung below plus a discrepancy GP, ``rho`` and the discrepancy's kernel fitted by the marginal
+likelihood (:mod:`mfrl.dynamics_ar`), refitted also after a surprising sample. Its discrepancy
+starts with a small prior variance (``trust_var``): where nothing contradicts the rung below, what
+it learned counts as known here too. A sample of rung ``i`` *contradicts* the rung below when its
+velocity differs from the rung below's prediction by more than ``contradiction`` (in moves) and
+three predictive standard deviations; around each contradicted cell (Chebyshev radius
 ``distrust_radius``, every action) rung ``i`` stops trusting the rung below and uses a GP of its
 own samples alone, whose variance there is its prior's (high) wherever it has not flown. So the
 predictive variance rises exactly where a sample contradicted the lower rungs, and the contradicted
@@ -46,25 +47,21 @@ import numpy as np
 
 from mfrl.agents.base import Agent
 from mfrl.agents.tabular import cell_map
-from mfrl.config import Config, GPConfig, RungConfig
+from mfrl.config import Config, RungConfig
 from mfrl.core import MOVES
-from mfrl.dynamics import (
-    DiscrepancyModels,
-    DiscrepancyRungModel,
-    RungModel,
-    VelocityModel,
-    features,
-)
+from mfrl.dynamics import RungModel, VelocityModel
+from mfrl.dynamics_ar import ARRungModel, ARVelocityModels
 from mfrl.ladder import Ladder
 from mfrl.planning import Plan, TabularModel, value_iteration
 from mfrl.runlog import Sample
 
+#: A sample this many predictive std from its rung's model refits that rung's hyperparameters.
+Z_SURPRISE = 4.0
 #: A contradicting sample differs from the rung below's prediction by this many std too.
 Z_CONTRADICTION = 3.0
 #: Cell offsets a move is counted by (dx, dy in -2..2), and each action's commanded offset.
 OFFSETS = np.array([(dx, dy) for dx in range(-2, 3) for dy in range(-2, 3)])
 COMMANDED = np.array([int(np.flatnonzero((m == OFFSETS).all(axis=1))[0]) for m in MOVES])
-_CENTRE = int(np.flatnonzero((OFFSETS == 0).all(axis=1))[0])
 #: Default ``stall``: this many top-rung samples per top-rung cell without a goal (at least 200).
 STALL_PER_CELL = 4
 
@@ -79,16 +76,21 @@ class ARMFRL(Agent):
         a = cfg.agent
         self.speeds = [rc.cell_size / rc.dt for rc in rung_cfgs]
         n = len(ladder)
-        trust = _discrepancy_settings(cfg.gp, a.trust_var)
-        chain = [VelocityModel(cfg.gp, seed=cfg.seed * 1000)]
-        chain += [VelocityModel(trust, seed=cfg.seed * 1000 + i) for i in range(1, n)]
-        self.mf = DiscrepancyModels(chain)
+        self.mf = ARVelocityModels(
+            cfg.gp,
+            n,
+            prior_mean=a.prior_mean,
+            seed=cfg.seed * 1000,
+            delta_signal_var=a.trust_var,
+            surprise=Z_SURPRISE,
+        )
         #: per rung i >= 1: a GP of rung i's own samples (used where rung i distrusts below)
         self.own = [None] + [
-            VelocityModel(cfg.gp, seed=cfg.seed * 1000 + 500 + i) for i in range(1, n)
+            VelocityModel(cfg.gp, prior_mean=a.prior_mean, seed=cfg.seed * 1000 + 500 + i)
+            for i in range(1, n)
         ]
         self.ar_views = [
-            DiscrepancyRungModel(self.mf, i, r.grid, r.dt, s)
+            ARRungModel(self.mf, i, r.grid, r.dt, s)
             for i, (r, s) in enumerate(zip(ladder, self.speeds, strict=True))
         ]
         self.own_views = [None] + [
@@ -131,7 +133,7 @@ class ARMFRL(Agent):
         ar = self.ar_views[d]
         ar.sync()
         var, vel = ar.variance(), ar.velocity()
-        noise = ar.views[-1].model.gp.noise_var_
+        noise = self.mf.noise_var(d)
         own = self.own_views[d]
         if own is not None and not self.trusted[d].all():
             own.sync()
@@ -307,10 +309,8 @@ class ARMFRL(Agent):
             if seen[k] >= 0.5 * seen.sum():
                 return
         else:  # compare with the rung below's GP
-            x = features(state, [action])
-            model = self.mf.models[d - 1]
-            predicted = self.mf.mean(d - 1, x)[0] + model.prior([action])[0]
-            sd = np.sqrt(self.mf.variance(d - 1, state, action) + model.gp.noise_var_)
+            predicted = self.mf.velocity(d - 1, state, action)
+            sd = np.sqrt(self.mf.variance(d - 1, state, action) + self.mf.noise_var(d - 1))
             gap = float(np.max(np.abs(v - predicted)))
             if gap <= a.contradiction or gap <= Z_CONTRADICTION * sd:
                 return
@@ -371,21 +371,15 @@ class ARMFRL(Agent):
     def summary(self) -> dict[str, Any]:
         top = self.plan(self.top)
         return {
-            "model": "autoregressive GP with local distrust",
+            "model": "autoregressive GP (learned rho) with local distrust",
             "stop_reason": self.stop_reason or "budget: max_samples reached",
             "contradictions_per_rung": list(self.contradictions),
             "distrusted_pairs_per_rung": [int((~t).sum()) for t in self.trusted],
-            "gp_points_per_rung": [m.n for m in self.mf.models],
+            "gp_points_per_rung": [self.mf.n(i) for i in range(len(self.ladder))],
+            "rho_per_rung": [None] + [self.mf.rho(i) for i in range(1, len(self.ladder))],
+            "gp": self.mf.summary(),
             "start_value": float(top.V[self.ladder.top.start_cell]),
         }
-
-
-def _discrepancy_settings(gp: GPConfig, trust_var: float) -> GPConfig:
-    """The GP settings of a discrepancy: prior signal variance ``trust_var``, free to grow."""
-    from dataclasses import replace
-
-    lo = min(1e-4, trust_var)
-    return replace(gp, signal_var=trust_var, signal_var_bounds=[lo, gp.signal_var_bounds[1]])
 
 
 def _offset(grid, state: np.ndarray, nxt: np.ndarray) -> int:

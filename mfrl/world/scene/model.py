@@ -1,0 +1,135 @@
+"""What a loaded scene is: :class:`Scene`, its :class:`Obstacle` geoms and their :class:`Motion`."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+
+from mfrl.core import Rewards
+from mfrl.world.grid import OccupancyGrid
+from mfrl.world.scene.footprint import Footprint, rasterise
+
+__all__ = ["Motion", "Obstacle", "Scene"]
+
+
+@dataclass(frozen=True, eq=False)
+class Motion:
+    """How a mocap body moves: ``p(t) = c + amplitude * sin(2 pi t / period + phase)``.
+
+    From ``<numeric name="mfrl:motion:<body>" data="ax ay period phase_deg"/>``: a horizontal
+    back-and-forth along ``(ax, ay)`` m about ``c``, the body's position in the file, with
+    ``period`` s, starting (``t = 0``) at ``c + amplitude * sin(phase)`` (``phase`` read in
+    degrees, stored in radians).
+    """
+
+    body: str
+    amplitude: np.ndarray  # (2,) m
+    period: float  # s
+    phase: float  # rad
+
+    def offset(self, t: float) -> np.ndarray:
+        """Horizontal displacement ``(2,)`` from the centre ``c`` at time ``t``."""
+        return self.amplitude * np.sin(2.0 * np.pi * t / self.period + self.phase)
+
+    @property
+    def max_speed(self) -> float:
+        """Peak speed, m/s."""
+        return float(np.hypot(*self.amplitude) * 2.0 * np.pi / self.period)
+
+
+@dataclass(frozen=True, eq=False)
+class Obstacle:
+    """One obstacle geom, with its world pose and the lowest ladder level at which it exists.
+
+    A moving obstacle (a geom of a mocap body) has a ``motion``; its pose is the one in the file,
+    the centre of the motion.
+    """
+
+    name: str
+    geom_type: str  # "box", "cylinder", "sphere", "capsule", "ellipsoid"
+    level: int
+    pos: np.ndarray  # (3,) world position of the geom centre (of its motion, if it moves)
+    rot: np.ndarray  # (3, 3) world rotation matrix
+    size: np.ndarray  # (3,) MuJoCo geom size
+    motion: Motion | None = None
+
+    @property
+    def moving(self) -> bool:
+        return self.motion is not None
+
+    def overlaps(self, centres: np.ndarray, cell_size: float) -> np.ndarray:
+        """Whether the footprint overlaps each square cell (rows of ``centres``) with positive area.
+
+        ``cell_size=0`` asks instead whether each point lies strictly inside the footprint.
+        """
+        return self.footprint.overlaps(np.atleast_2d(centres), 0.5 * cell_size)
+
+    @cached_property
+    def footprint(self) -> Footprint:
+        """The ground footprint (computed once: the obstacle never changes)."""
+        return Footprint.of(self.geom_type, self.pos, self.rot, self.size)
+
+    def contains(self, xy) -> bool:
+        """Whether the point ``xy`` lies strictly inside the footprint."""
+        return bool(self.overlaps(np.asarray(xy, dtype=float)[:2], 0.0)[0])
+
+
+@dataclass(frozen=True, eq=False)
+class Scene:
+    """A loaded scene: arena, native cell, start and goal, rewards and every level's obstacles."""
+
+    path: Path
+    bounds: tuple[float, float, float, float]  # arena (xmin, ymin, xmax, ymax), metres
+    cell_size: float  # the scene's native grid cell
+    start: np.ndarray  # (2,)
+    goal: np.ndarray  # (2,)
+    altitude: float  # flight altitude of the vehicle rungs, metres
+    rewards: Rewards
+    obstacles: tuple[Obstacle, ...]
+
+    @property
+    def max_level(self) -> int:
+        return max((o.level for o in self.obstacles), default=0)
+
+    def obstacles_at(self, level: int) -> tuple[Obstacle, ...]:
+        return tuple(o for o in self.obstacles if o.level <= level)
+
+    @property
+    def motions(self) -> dict[str, Motion]:
+        """The motion of every moving (mocap) body, by body name."""
+        return {o.motion.body: o.motion for o in self.obstacles if o.motion is not None}
+
+    def occupancy(self, cell_size: float | None = None, level: int = 0) -> OccupancyGrid:
+        """The grid at ``cell_size`` (default the scene's) with obstacles of levels <= ``level``.
+
+        A cell is blocked when it lies outside the arena or a static obstacle's ground footprint
+        overlaps its interior with positive area (touching an edge or corner does not count).
+        Moving obstacles are absent: the grid is the static map.
+        """
+        grid = OccupancyGrid.empty(self.bounds, self.cell_size if cell_size is None else cell_size)
+        blocked = grid.blocked.copy()
+        for obstacle in self.obstacles_at(level):
+            if not obstacle.moving:
+                rasterise(obstacle.footprint, grid, blocked)
+        return OccupancyGrid(grid.origin, grid.cell_size, blocked)
+
+    @property
+    def levels(self) -> tuple[int, ...]:
+        """Level 0 and every level at which a static obstacle appears: the occupancy at level L
+        is that of the highest of these <= L."""
+        return tuple(sorted({0} | {o.level for o in self.obstacles if not o.moving}))
+
+    def occupancies(self, cell_size: float | None = None) -> Iterator[tuple[int, OccupancyGrid]]:
+        """``(level, occupancy(cell_size, level))`` for each of :attr:`levels`, in order, each
+        built on the one before (every obstacle is rasterised once)."""
+        grid = OccupancyGrid.empty(self.bounds, self.cell_size if cell_size is None else cell_size)
+        blocked = grid.blocked.copy()
+        for level in self.levels:
+            for obstacle in self.obstacles:
+                if obstacle.level == level and not obstacle.moving:
+                    rasterise(obstacle.footprint, grid, blocked)
+            yield level, OccupancyGrid(grid.origin, grid.cell_size, blocked.copy())

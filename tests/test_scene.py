@@ -523,3 +523,23 @@ def test_include_rejected(tmp_path):
     path = write_scene(tmp_path, '\n    <include file="part.xml"/>')
     err = raises(path)
     assert "<include> is not supported" in str(err) and err.line == line_of(path, "include")
+
+
+def test_the_split_package_keeps_its_public_names():
+    """Every public name of the scene package is importable from mfrl.world.scene itself, as the
+    same object its module defines, and each module of the package stays small."""
+    import importlib
+    import pkgutil
+
+    import mfrl.world.scene as scene
+
+    for name in scene.__all__:
+        assert getattr(scene, name) is not None
+    modules = [m.name for m in pkgutil.iter_modules(scene.__path__)]
+    assert {"checks", "footprint", "levels", "limits", "mjcf", "model"} <= set(modules)
+    for m in modules:
+        module = importlib.import_module(f"mfrl.world.scene.{m}")
+        for name in getattr(module, "__all__", ()):
+            if name in scene.__all__:
+                assert getattr(scene, name) is getattr(module, name), (m, name)
+        assert len(Path(module.__file__).read_text().splitlines()) <= 400, m

@@ -32,7 +32,7 @@ AGENTS = ("gp-mfrl", "gp-single", "rmax-mfrl", "rmax", "qlearning")
 class RungConfig:
     """Parameters of one rung of the ladder (position in ``Config.rungs`` = position in ladder)."""
 
-    level: int | Literal["auto"] = "auto"  # obstacles of levels <= this exist; auto: 0 at bottom
+    level: int | Literal["auto"] = "auto"  # the obstacles of this scene level; auto: 0 at bottom
     cell_size: float | Literal["auto"] = "auto"  # auto: the scene's cell size
     dt: float | Literal["auto"] = "auto"  # Delta_i, seconds per action; auto: cell_size / speed
     cost: float | Literal["auto"] = "auto"  # cost per sample; auto: 10 ** position

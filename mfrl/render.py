@@ -49,7 +49,7 @@ __all__ = [
 
 #: Size (width, height) of the offscreen images; top-down views are cropped to the arena.
 IMAGE_SIZE = (960, 640)
-#: Geom group, hidden in the top-down views, that takes the obstacles of higher levels.
+#: Geom group, hidden in the top-down views, that takes the obstacles absent from a panel's level.
 HIDDEN_GROUP = 5
 #: GL backend -> shared library it needs (ctypes name) and the Debian package that has it.
 _LIBRARIES = {"osmesa": ("OSMesa", "libosmesa6"), "egl": ("EGL", "libegl1")}
@@ -120,7 +120,7 @@ def _view(scene: Scene, margin: float = 0.5) -> tuple[np.ndarray, float, float]:
 
 def _scene_model(scene: Scene) -> tuple[mujoco.MjModel, Quadrotor]:
     """Every obstacle and the vehicle hovering over the start."""
-    model = compose(scene, scene.max_level, offscreen=IMAGE_SIZE)
+    model = compose(scene, None, offscreen=IMAGE_SIZE)
     _separate_shared_faces(model, [o.name for o in scene.obstacles], max(_view(scene)[1:]))
     quad = Quadrotor(model, prefix=VEHICLE_PREFIX)
     quad.reset((*scene.start, scene.altitude))
@@ -178,7 +178,7 @@ def _top_down(
         for level in range(scene.max_level + 1):
             model.geom_group[:] = saved
             for o in scene.obstacles:
-                if o.level > level:
+                if not o.exists_at(level):
                     model.geom_group[ids[o.name]] = HIDDEN_GROUP
             r.update_scene(data, cam, opt)
             _fix_vertical_extent(r.scene, metres_per_px * height)

@@ -54,3 +54,21 @@ def test_env_renders_rgb_frames() -> None:
     frame = env.render()
     env.close()
     assert frame.shape == (120, 160, 3) and frame.dtype == np.uint8 and frame.std() > 1
+
+
+def test_top_down_view_shows_ghosts_only_below_the_top_level(tmp_path) -> None:
+    """A ``walls`` scene: the pale-blue ghost is in the level-0 panel and gone at level 1."""
+    from mfrl.world_gen.generate import generate, save
+
+    path = tmp_path / "walls.xml"
+    save(generate("maze", 1, (11, 11), "walls"), path)
+    scene = load_scene(path)
+    ghost = next(o for o in scene.obstacles if o.name == "ghost_1")
+    (low, extent), (high, _) = top_down_images(scene)
+    x0, x1, y0, y1 = extent
+    h, w = low.shape[:2]
+    row = int((y1 - ghost.pos[1]) / (y1 - y0) * h)
+    col = int((ghost.pos[0] - x0) / (x1 - x0) * w)
+    r, _, b = low[row, col].astype(float)
+    assert b > r + 40 and b > 150  # blue
+    assert np.abs(high[row, col].astype(int) - low[row, col]).max() > 40  # the floor instead

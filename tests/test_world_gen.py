@@ -20,13 +20,13 @@ from mfrl.world.compose import compose
 from mfrl.world.scene import load_scene
 from mfrl.world_gen import KINDS
 from mfrl.world_gen.generate import generate, save
-from mfrl.world_gen.layout import Layout, add_shortcuts
+from mfrl.world_gen.layout import Layout, add_shortcuts, add_walls
 from mfrl.world_gen.mjcf import rectangles
 from mfrl.world_gen.rand import Rand
 
 SUITE = SCENES_DIR / "suite"
 SUITE_FILES = sorted(SUITE.glob("*.xml"))
-GENERATED = [(k, m) for k in KINDS for m in ("none", "shortcuts")]
+GENERATED = [(k, m) for k in KINDS for m in ("none", "shortcuts", "walls", "both")]
 
 
 def _paths(scene) -> list[int | None]:
@@ -70,19 +70,31 @@ def test_generated_scene_passes_check_and_loads_at_every_level(tmp_path, kind, m
     assert None not in paths
     if mislead == "shortcuts":
         assert paths[0] < paths[1], "the lower level's route must be shorter than the top's"
+    if mislead == "walls":
+        assert paths[0] > paths[1], "the lower level's route must be longer than the top's"
+    only_low = {o.name for o in scene.obstacles if o.below == 1}
+    only_top = {o.name for o in scene.obstacles if o.level == 1}
+    assert bool(only_low) == (mislead in ("walls", "both"))
+    assert bool(only_top) == (mislead in ("shortcuts", "both"))
+    assert all(n.startswith("ghost_") for n in only_low)
+    assert all(n.startswith("gate_") for n in only_top)
     text = out.read_text()
     assert text.startswith("<!--") and "--" not in text.split("-->")[0][4:]
     assert f"mfrl scene generate {kind} -s 5 -S {size[0]} {size[1]} -m {mislead}" in text
 
 
 @pytest.mark.parametrize("kind", KINDS)
-def test_mujoco_rungs_compose_every_level(tmp_path, kind):
-    save(generate(kind, 2, (13, 11), "shortcuts"), tmp_path / "x.xml")
+@pytest.mark.parametrize("mislead", ["shortcuts", "walls", "both"])
+def test_mujoco_rungs_compose_every_level(tmp_path, kind, mislead):
+    save(generate(kind, 2, (13, 11), mislead), tmp_path / "x.xml")
     scene = load_scene(tmp_path / "x.xml")
     for level in range(scene.max_level + 1):
         model = compose(scene, level)
         names = {model.geom(i).name for i in range(model.ngeom)}
-        assert ("gate_1" in names) == (level >= 1)
+        if mislead != "walls":
+            assert ("gate_1" in names) == (level >= 1)
+        if mislead != "shortcuts":
+            assert ("ghost_1" in names) == (level < 1)
 
 
 @pytest.mark.parametrize("kind", KINDS)
@@ -119,14 +131,33 @@ def test_comment_names_the_file_not_its_folder(tmp_path):
     assert "-o r.xml" in (tmp_path / "a" / "r.xml").read_text()
 
 
-@pytest.mark.parametrize("mislead", ["walls", "both"])
-def test_walls_only_below_are_refused_with_the_reason(tmp_path, mislead):
-    result = _invoke(["scene", "generate", "maze", "--seed", "1", "--mislead", mislead, "--out",
-                      str(tmp_path / "x.xml")])  # fmt: skip
-    assert result.exit_code == 2
-    assert "exists at every level >= N" in result.output
-    assert "[[rungs]] level" in result.output
-    assert not (tmp_path / "x.xml").exists()
+def test_walls_keep_ghosts_below_the_top_level(tmp_path):
+    """``walls``: the ghosts are level-0 obstacles of class ``below1``, pale blue; ``both``: gates
+    (from level 1 up) and ghosts (below level 1) in one file."""
+    save(generate("maze", 1, (15, 15), "walls"), tmp_path / "w.xml")
+    text = (tmp_path / "w.xml").read_text()
+    assert '<default class="below1">' in text and 'material name="wall_below1"' in text
+    assert 'class="level1"' not in text and "gate_" not in text
+    assert "Level 1 lacks" in text and "ghost_K, pale blue" in text
+    save(generate("maze", 1, (15, 15), "both"), tmp_path / "b.xml")
+    text = (tmp_path / "b.xml").read_text()
+    assert '<default class="below1">' in text and '<default class="level1">' in text
+    assert "Level 1 adds" in text and "and lacks" in text
+
+
+def test_both_misleads_each_way():
+    """``both``: every top-level shortest path passes a ghost (a door the lower level does not
+    see), and the level-0 shortest route uses an opening the top level closes."""
+    for kind in KINDS:
+        lay = generate(kind, 3, (21, 21), "both").layout
+        low, top = lay.blocked(0), lay.blocked(1)
+        ghosts = {lay.index(c) for c in lay.below} | {
+            lay.index(c) for p in lay.pillars if p.below is not None for c in p.cells
+        }
+        with_ghosts_shut = [b or i in ghosts for i, b in enumerate(top)]
+        assert lay.path_length(1) < lay.distances(with_ghosts_shut, lay.start)[lay.index(lay.goal)]
+        gates = [i for i, (a, b) in enumerate(zip(low, top, strict=True)) if b and not a]
+        assert gates and ghosts
 
 
 @pytest.mark.parametrize(
@@ -144,6 +175,24 @@ def test_bad_arguments_stop_with_one_line(tmp_path, monkeypatch, args, message):
     assert message in result.output
     assert len(result.output.strip().splitlines()) == 1
     assert not list(tmp_path.glob("*.xml"))
+
+
+def test_walls_keep_a_wall_below_or_shut_a_gap_below():
+    """The mirror of the shortcuts test: a wall with a detour round it keeps its middle cell
+    below level 1 only (a door at the top); a gap every level-0 path passes is shut below."""
+    walls = {(x, 3): 0 for x in range(0, 6)}
+    lay = Layout(7, 7, (3, 0), (3, 6), walls)
+    assert add_walls(lay, Rand(0), 1) == 1
+    assert lay.below == {(3, 3): 1} and lay.walls[(3, 3)] == 0
+    assert (lay.path_length(0), lay.path_length(1)) == (12, 6)
+    gapped = {(x, 3): 0 for x in range(7) if x not in (1, 6)}
+    lay = Layout(7, 7, (1, 0), (1, 6), dict(gapped))
+    assert add_walls(lay, Rand(0), 1) == 1
+    assert lay.below == {(1, 3): 1}
+    assert (lay.path_length(0), lay.path_length(1)) == (16, 6)
+    # Without shutting gaps, only doors at the top help, and the top path is straight already.
+    lay = Layout(7, 7, (1, 0), (1, 6), dict(gapped))
+    assert add_walls(lay, Rand(0), 1, shut=False) == 0 and lay.below == {}
 
 
 def test_generate_rejects_unknown_names():

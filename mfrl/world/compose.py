@@ -3,8 +3,9 @@
     model = compose(scene, level=1)                  # -> MjModel, vehicle named "uav/..."
     quad = Quadrotor(model, prefix=VEHICLE_PREFIX)
 
-The scene is the same MJCF file the grid rung reads. Obstacle geoms of levels above ``level`` are
-deleted from the spec before compiling, so neither the rangefinders nor the contacts see them.
+The scene is the same MJCF file the grid rung reads. Obstacle geoms that do not exist at ``level``
+(of higher levels, or that exist only below it) are deleted from the spec before compiling, so
+neither the rangefinders nor the contacts see them.
 Every remaining obstacle geom is named as its :class:`~mfrl.world.scene.Obstacle` (unnamed ones get
 ``geom #id``, the label ``mfrl.world.scene`` gives them), so ``model.geom(obstacle.name)`` finds it.
 The vehicle (``models/quadrotor/model.xml``) is attached with ``MjSpec`` at a world frame.
@@ -36,23 +37,27 @@ VEHICLE_PREFIX = "uav/"
 PHYSICS_TIMESTEP = 0.002
 
 
-def dropped_geoms(scene: Scene, level: int) -> list[str]:
-    """Labels (``Obstacle.name``) of the scene's obstacles that do not exist at ``level``."""
-    return [o.name for o in scene.obstacles if o.level > level]
+def dropped_geoms(scene: Scene, level: int | None) -> list[str]:
+    """Labels (``Obstacle.name``) of the scene's obstacles that do not exist at ``level`` (None:
+    every obstacle exists)."""
+    if level is None:
+        return []
+    return [o.name for o in scene.obstacles if not o.exists_at(level)]
 
 
 def compose(
     scene: Scene,
-    level: int,
+    level: int | None,
     *,
     vehicle: bool = True,
     offscreen: tuple[int, int] | None = None,
 ) -> mujoco.MjModel:
-    """Compile ``scene`` with the obstacles of levels ``<= level`` only, and the vehicle.
+    """Compile ``scene`` with the obstacles that exist at ``level`` only, and the vehicle.
 
     Args:
         scene: a loaded scene; its file is read again (the compiled model is not kept).
-        level: ladder level; obstacles of higher levels are deleted.
+        level: ladder level; obstacles that do not exist there are deleted. None keeps the
+            obstacles of every level (pictures of the whole scene).
         vehicle: attach the quadrotor (names prefixed :data:`VEHICLE_PREFIX`); False for the
             scene alone.
         offscreen: minimum offscreen framebuffer ``(width, height)`` for rendering.

@@ -13,10 +13,12 @@ from dataclasses import dataclass, field
 
 from mfrl.world_gen.rand import Rand
 
-__all__ = ["Cell", "Layout", "Pillar", "add_shortcuts", "split_bands"]
+__all__ = ["TOP", "Cell", "Layout", "Pillar", "add_shortcuts", "add_walls", "split_bands"]
 
 Cell = tuple[int, int]
 _FAR = 1 << 30
+#: The top level of a misleading layout: gates exist from it up, ghosts only below it.
+TOP = 1
 
 
 @dataclass
@@ -26,6 +28,10 @@ class Pillar:
     cells: tuple[Cell, ...]
     radius_cm: int
     level: int = 0
+    below: int | None = None  # exists only at levels < below (None: from ``level`` up)
+
+    def exists_at(self, level: int) -> bool:
+        return self.level <= level and (self.below is None or level < self.below)
 
     @property
     def centre(self) -> tuple[float, float]:
@@ -36,7 +42,11 @@ class Pillar:
 
 @dataclass
 class Layout:
-    """A ``width x height`` world: start and goal cells, wall cells and pillars with levels."""
+    """A ``width x height`` world: start and goal cells, wall cells and pillars with levels.
+
+    A wall cell exists from the level ``walls`` gives, and only below the level ``below`` gives
+    if it has one (a ghost: the lower levels see it, the top level does not).
+    """
 
     width: int
     height: int
@@ -44,11 +54,17 @@ class Layout:
     goal: Cell
     walls: dict[Cell, int] = field(default_factory=dict)  # wall cell -> level it exists from
     pillars: list[Pillar] = field(default_factory=list)
+    below: dict[Cell, int] = field(default_factory=dict)  # wall cell -> level it vanishes at
 
     @property
     def max_level(self) -> int:
-        levels = [*self.walls.values(), *(p.level for p in self.pillars)]
+        levels = [*self.walls.values(), *(p.level for p in self.pillars), *self.below.values()]
+        levels += [p.below for p in self.pillars if p.below is not None]
         return max(levels, default=0)
+
+    def wall_exists(self, cell: Cell, level: int) -> bool:
+        """Whether wall cell ``cell`` exists at ``level``."""
+        return self.walls[cell] <= level and (cell not in self.below or level < self.below[cell])
 
     def index(self, cell: Cell) -> int:
         return cell[0] * self.height + cell[1]
@@ -57,13 +73,13 @@ class Layout:
         return 0 <= cell[0] < self.width and 0 <= cell[1] < self.height
 
     def blocked(self, level: int | None = None) -> list[bool]:
-        """Blocked flags by flat index ``ix * height + iy`` at ``level`` (None: every level)."""
+        """Blocked flags by flat index ``ix * height + iy`` at ``level`` (None: at any level)."""
         out = [False] * (self.width * self.height)
-        for cell, lvl in self.walls.items():
-            if level is None or lvl <= level:
+        for cell in self.walls:
+            if level is None or self.wall_exists(cell, level):
                 out[self.index(cell)] = True
         for p in self.pillars:
-            if level is None or p.level <= level:
+            if level is None or p.exists_at(level):
                 for cell in p.cells:
                     out[self.index(cell)] = True
         return out
@@ -190,48 +206,109 @@ def add_shortcuts(layout: Layout, rng: Rand, count: int) -> int:
     pillar: the doorway is open below) or puts a new level-1 obstacle, a gate, in a gap between
     obstacles that every top-level shortest path passes (a door that is shut from level 1 up).
     Ties go to a seeded order. Returns how many changes were made (0: none helps)."""
+    return _mislead(layout, rng, count, lower_shorter=True)
+
+
+def add_walls(
+    layout: Layout, rng: Rand, count: int, *, shut: bool = True, gate_clearance: int = 0
+) -> int:
+    """The mirror of :func:`add_shortcuts`: up to ``count`` times, make the level-0 path longer
+    than the top level's as much as one change can, so the lower level has a wall the top level
+    does not. A change either keeps a level-0 obstacle below level 1 only, a ghost (a wall cell
+    with free cells on two opposite sides, or a pillar: the doorway is open at the top), or
+    puts a new ghost in a gap that every level-0 shortest path passes (``shut``: a door that
+    only the lower level sees shut). No ghost is made within ``gate_clearance`` cells (in x and
+    in y) of a gate, so a door the lower level misses is not merely the gate moved aside.
+    Returns how many changes were made (0: none helps)."""
+    return _mislead(
+        layout, rng, count, lower_shorter=False, shut=shut, gate_clearance=gate_clearance
+    )
+
+
+def _mislead(
+    layout: Layout,
+    rng: Rand,
+    count: int,
+    *,
+    lower_shorter: bool,
+    shut: bool = True,
+    gate_clearance: int = 0,
+) -> int:
+    """Changes that widen the gap between the level that is to be shorter (level 0 for
+    shortcuts, the top for walls) and the one that is to be longer; see the callers."""
     pillar_world = bool(layout.pillars) and not layout.walls
     goal = layout.index(layout.goal)
     made = 0
     for _ in range(count):
-        low, top = layout.blocked(0), layout.blocked()
-        ds, dg = layout.distances(low, layout.start), layout.distances(low, layout.goal)
-        ts, tg = layout.distances(top, layout.start), layout.distances(top, layout.goal)
-        d_low, d_top = ds[goal], ts[goal]
+        low, top = layout.blocked(0), layout.blocked(TOP)
+        short, long = (low, top) if lower_shorter else (top, low)
+        ds, dg = layout.distances(short, layout.start), layout.distances(short, layout.goal)
+        ls, lg = layout.distances(long, layout.start), layout.distances(long, layout.goal)
+        d_short, d_long = ds[goal], ls[goal]
+        both = [c for c in sorted(layout.walls) if layout.walls[c] == 0 and c not in layout.below]
         options: list[tuple[str, Cell | Pillar]] = [
-            ("open", c)
-            for c in sorted(layout.walls)
-            if layout.walls[c] == 0 and _doorway(layout, top, c, free=True)
+            ("open", c) for c in both if _doorway(layout, long, c, free=True)
         ]
-        options += [("open", p) for p in layout.pillars if p.level == 0]
-        options += [
-            ("shut", divmod(i, layout.height))
-            for i in _on_every_path(layout, ts, tg)
-            if _doorway(layout, top, divmod(i, layout.height), free=False)
-        ]
+        options += [("open", p) for p in layout.pillars if p.level == 0 and p.below is None]
+        if gate_clearance:
+            gates = [divmod(i, layout.height) for i in range(len(top)) if top[i] and not low[i]]
+            options = [o for o in options if _clear_of(o[1], gates, gate_clearance)]
+        if shut:
+            options += [
+                ("shut", divmod(i, layout.height))
+                for i in _on_every_path(layout, ls, lg)
+                if _doorway(layout, long, divmod(i, layout.height), free=False)
+            ]
         rng.shuffle(options)
-        best, best_gap = None, d_top - d_low
+        best, best_gap = None, d_long - d_short
         for how, what in options:
             if how == "open":
                 cells = what.cells if isinstance(what, Pillar) else (what,)
-                gap = d_top - min(d_low, _through(layout, [layout.index(c) for c in cells], ds, dg))
+                through = _through(layout, [layout.index(c) for c in cells], ds, dg)
+                gap = d_long - min(d_short, through)
             else:
-                trial = top.copy()
+                trial = long.copy()
                 trial[layout.index(what)] = True
                 d = layout.distances(trial, layout.start)[goal]
-                gap = d - d_low if d >= 0 else -1
+                if d < 0:
+                    continue
+                gap = d - d_short
             if gap > best_gap:
                 best, best_gap = (how, what), gap
         if best is None:
             break
-        how, what = best
-        if isinstance(what, Pillar):
-            what.level = 1
-        elif how == "open":
-            layout.walls[what] = 1
-        elif pillar_world:
-            layout.pillars.append(Pillar((what,), 45, level=1))
-        else:
-            layout.walls[what] = 1
+        _apply(layout, *best, lower_shorter, pillar_world)
         made += 1
     return made
+
+
+def _clear_of(what: Cell | Pillar, cells: list[Cell], distance: int) -> bool:
+    """Whether every cell of ``what`` lies more than ``distance`` cells (in x or y) from
+    each of ``cells``."""
+    own = what.cells if isinstance(what, Pillar) else (what,)
+    return all(max(abs(a[0] - b[0]), abs(a[1] - b[1])) > distance for a in own for b in cells)
+
+
+def _apply(
+    layout: Layout, how: str, what: Cell | Pillar, lower_shorter: bool, pillar_world: bool
+) -> None:
+    """Open an obstacle in the shorter level, or shut a gap in the longer one: from the top
+    level up (shortcuts) or below it only (walls)."""
+    if isinstance(what, Pillar):
+        if lower_shorter:
+            what.level = TOP
+        else:
+            what.below = TOP
+    elif how == "open":
+        if lower_shorter:
+            layout.walls[what] = TOP
+        else:
+            layout.below[what] = TOP
+    elif pillar_world:
+        pillar = Pillar((what,), 45, level=TOP) if lower_shorter else Pillar((what,), 45, below=TOP)
+        layout.pillars.append(pillar)
+    elif lower_shorter:
+        layout.walls[what] = TOP
+    else:
+        layout.walls[what] = 0
+        layout.below[what] = TOP

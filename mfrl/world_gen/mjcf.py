@@ -3,7 +3,8 @@
 Wall cells become boxes 2 m tall that cover whole cells (runs of cells of one level merged into
 rectangles), pillars become cylinders 2 m tall; obstacles of level 0 are sandstone and named
 ``wall_K`` / ``pillar_K``, those that exist only from level 1 up are brick red and named
-``gate_K``. The header comment is given by the caller.
+``gate_K`` (class ``level1``), those that exist only below level 1 are pale blue and named
+``ghost_K`` (class ``below1``). The header comment is given by the caller.
 """
 
 from __future__ import annotations
@@ -13,6 +14,8 @@ from mfrl.world_gen.layout import Cell, Layout
 __all__ = ["rectangles", "scene_xml"]
 
 _MATERIALS = {0: "0.70 0.62 0.45 1", 1: "0.75 0.25 0.20 1"}
+#: Colour of the obstacles that exist only below a level (ghosts).
+_GHOST = "0.30 0.50 0.90 1"
 
 
 def _num(v: float) -> str:
@@ -49,40 +52,63 @@ def scene_xml(layout: Layout, model: str, comment: str) -> str:
     def y(iy: float) -> str:
         return _num(iy + 0.5 - hy)
 
-    levels = range(layout.max_level + 1)
-    geoms: dict[int, list[str]] = {lvl: [] for lvl in levels}
-    for lvl in levels:
-        cells = {c for c, v in layout.walls.items() if v == lvl}
+    walls = {c: v for c, v in layout.walls.items() if c not in layout.below}
+    pillars = [p for p in layout.pillars if p.below is None]
+    levels = sorted({0, *walls.values(), *(p.level for p in pillars)})
+    ends = sorted({*layout.below.values(), *(p.below for p in layout.pillars if p.below)})
+    late = [layout.walls[c] for c in layout.below] + [p.level for p in layout.pillars if p.below]
+    if any(late):
+        raise ValueError("a ghost must exist from level 0: the writer has no class for others")
+
+    def shapes(cls: str, cells: set[Cell], round_ones: list) -> list[str]:
+        out = []
         for x0, y0, x1, y1 in rectangles(cells):
-            geoms[lvl].append(
-                f'class="level{lvl}" pos="{x((x0 + x1) / 2)} {y((y0 + y1) / 2)} 1" '
+            out.append(
+                f'class="{cls}" pos="{x((x0 + x1) / 2)} {y((y0 + y1) / 2)} 1" '
                 f'size="{_num((x1 - x0 + 1) / 2)} {_num((y1 - y0 + 1) / 2)} 1"'
             )
-        for p in layout.pillars:
-            if p.level == lvl:
-                cx, cy = p.centre
-                geoms[lvl].append(
-                    f'class="level{lvl}" type="cylinder" pos="{x(cx)} {y(cy)} 1" '
-                    f'size="{_num(p.radius_cm / 100)} 1"'
-                )
-    lines = []
-    counts = {"wall": 0, "pillar": 0, "gate": 0}
+        for p in round_ones:
+            cx, cy = p.centre
+            out.append(
+                f'class="{cls}" type="cylinder" pos="{x(cx)} {y(cy)} 1" '
+                f'size="{_num(p.radius_cm / 100)} 1"'
+            )
+        return out
+
+    groups: list[tuple[str, list[str]]] = []
     for lvl in levels:
-        for g in geoms[lvl]:
-            kind = "gate" if lvl > 0 else ("pillar" if "cylinder" in g else "wall")
+        cells = {c for c, v in walls.items() if v == lvl}
+        kind = "gate" if lvl > 0 else None
+        groups.append((kind, shapes(f"level{lvl}", cells, [p for p in pillars if p.level == lvl])))
+    for end in ends:
+        cells = {c for c, v in layout.below.items() if v == end}
+        ghosts = [p for p in layout.pillars if p.below == end]
+        groups.append(("ghost", shapes(f"below{end}", cells, ghosts)))
+    lines = []
+    counts = {"wall": 0, "pillar": 0, "gate": 0, "ghost": 0}
+    for named, group in groups:
+        for g in group:
+            kind = named or ("pillar" if "cylinder" in g else "wall")
             counts[kind] += 1
             lines.append(f'    <geom name="{kind}_{counts[kind]}" {g}/>')
+    colours = [(f"level{lvl}", _MATERIALS[lvl]) for lvl in levels]
+    colours += [(f"below{end}", _GHOST) for end in ends]
     materials = "\n".join(
-        f'    <material name="wall_level{lvl}" rgba="{_MATERIALS[lvl]}"/>' for lvl in levels
+        f'    <material name="wall_{cls}" rgba="{rgba}"/>' for cls, rgba in colours
     )
     classes = "\n".join(
-        f'      <default class="level{lvl}">\n        <geom material="wall_level{lvl}"/>\n'
-        f"      </default>"
-        for lvl in levels
+        f'      <default class="{cls}">\n        <geom material="wall_{cls}"/>\n      </default>'
+        for cls, _ in colours
     )
     sx, sy = layout.start
     gx, gy = layout.goal
     obstacles = "\n".join(lines)
+    note = (
+        "    <!-- Everything in this class is an obstacle; `levelN` gives the lowest level it "
+        "exists at. -->"
+    )
+    if ends:
+        note += "\n    <!-- `belowN`: it exists only below level N. -->"
     return f"""<!--
 {comment}
 -->
@@ -120,7 +146,7 @@ def scene_xml(layout: Layout, model: str, comment: str) -> str:
     <default class="marker">
       <site type="cylinder" size="0.35 0.01" group="1"/>
     </default>
-    <!-- Everything in this class is an obstacle; `levelN` gives the lowest level it exists at. -->
+{note}
     <default class="obstacle">
       <geom type="box" size="0.5 0.5 1" condim="3" group="0"/>
 {classes}

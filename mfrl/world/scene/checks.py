@@ -47,9 +47,9 @@ def check_sites(scene: Scene, sites: dict[str, tuple[np.ndarray, int | None]]) -
             if (np.abs(square - ob.footprint.centre) >= reach).any():
                 continue  # the footprint's bounding box misses the site's cell
             if ob.contains(xy):
-                what = f"inside obstacle '{ob.name}' (level {ob.level})"
+                what = f"inside obstacle '{ob.name}' ({ob.span})"
             elif ob.overlaps(square, grid.cell_size)[0]:
-                what = f"in cell {cell}, which obstacle '{ob.name}' (level {ob.level}) blocks"
+                what = f"in cell {cell}, which obstacle '{ob.name}' ({ob.span}) blocks"
             else:
                 continue
             raise SceneError(scene.path, f"{name} {_fmt(xy)} lies {what}", element, line)
@@ -64,7 +64,7 @@ def check_reachable(scene: Scene, goal_line: int | None) -> None:
         if region[goal]:
             continue
         cut = cut_obstacles(scene, grid, level, region, grid.region_of(goal))
-        names = ", ".join(f"'{o.name}' (level {o.level})" for o in cut[:CUT_NAMES])
+        names = ", ".join(f"'{o.name}' ({o.span})" for o in cut[:CUT_NAMES])
         more = f" and {len(cut) - CUT_NAMES} more" if len(cut) > CUT_NAMES else ""
         why = f"cut off by {names}{more}" if cut else "cut off by the arena's edge"
         raise SceneError(
@@ -79,7 +79,7 @@ def check_reachable(scene: Scene, goal_line: int | None) -> None:
 def cut_obstacles(
     scene: Scene, grid: OccupancyGrid, level: int, region: np.ndarray, goal_region: np.ndarray
 ) -> list[Obstacle]:
-    """The static obstacles (of levels <= ``level``) that wall in ``region``, the free cells
+    """The static obstacles (that exist at ``level``) that wall in ``region``, the free cells
     reachable from the start, and so keep it from ``goal_region``.
 
     Of the obstacles that block a cell next to ``region``: those that also block a cell next to

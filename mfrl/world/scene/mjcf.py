@@ -16,7 +16,7 @@ import mujoco
 import numpy as np
 
 from mfrl.errors import SceneError
-from mfrl.world.scene.levels import class_chain, class_parents, obstacle_level
+from mfrl.world.scene.levels import class_chain, class_parents, obstacle_levels
 from mfrl.world.scene.limits import (
     MAX_COORD,
     MAX_OBSTACLES,
@@ -222,10 +222,10 @@ def obstacles(
         element = f'geom name="{geom.name}"' if geom.name else f"geom #{gid}"
         if cls not in parents:
             raise SceneError(path, f"uses undefined default class {cls!r}", element, _line(geom))
-        below = class_chain(parents, cls)
-        if below is None:
+        chain = class_chain(parents, cls)
+        if chain is None:
             continue
-        level = obstacle_level(path, below, root, lines or {})
+        level, below = obstacle_levels(path, chain, root, lines or {})
         gtype = int(model.geom_type[gid])
         if gtype not in OBSTACLE_TYPES:
             kind = mujoco.mjtGeom(gtype).name.removeprefix("mjGEOM_").lower()
@@ -268,7 +268,11 @@ def obstacles(
         _check_pose(path, arrays, element, _line(geom))
         for a in arrays:
             a.setflags(write=False)
-        found.append(Obstacle(label, OBSTACLE_TYPES[gtype], level, *arrays, motion=motion))
+        found.append(
+            Obstacle(
+                label, OBSTACLE_TYPES[gtype], level, *arrays, motion=motion, below=below
+            )
+        )
         if len(found) > MAX_OBSTACLES:
             raise SceneError(
                 path, f"more than {MAX_OBSTACLES:,} obstacles; at most {MAX_OBSTACLES:,}", element

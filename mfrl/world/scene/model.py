@@ -11,7 +11,7 @@ import numpy as np
 
 from mfrl.core import Rewards
 from mfrl.world.grid import OccupancyGrid
-from mfrl.world.scene.footprint import Footprint, rasterise
+from mfrl.world.scene.footprint import Footprint, footprint_cells, rasterise
 
 __all__ = ["Motion", "Obstacle", "Scene"]
 
@@ -43,10 +43,11 @@ class Motion:
 
 @dataclass(frozen=True, eq=False)
 class Obstacle:
-    """One obstacle geom, with its world pose and the lowest ladder level at which it exists.
+    """One obstacle geom, with its world pose and the ladder levels at which it exists.
 
-    A moving obstacle (a geom of a mocap body) has a ``motion``; its pose is the one in the file,
-    the centre of the motion.
+    It exists from ``level`` up, and only below ``below`` if that is set (a ``belowN`` class):
+    at the levels ``level <= L < below``. A moving obstacle (a geom of a mocap body) has a
+    ``motion``; its pose is the one in the file, the centre of the motion.
     """
 
     name: str
@@ -56,10 +57,24 @@ class Obstacle:
     rot: np.ndarray  # (3, 3) world rotation matrix
     size: np.ndarray  # (3,) MuJoCo geom size
     motion: Motion | None = None
+    below: int | None = None  # exists only at levels < below (None: at every level >= level)
 
     @property
     def moving(self) -> bool:
         return self.motion is not None
+
+    def exists_at(self, level: int) -> bool:
+        """Whether the obstacle exists at ladder ``level``."""
+        return self.level <= level and (self.below is None or level < self.below)
+
+    @property
+    def span(self) -> str:
+        """Its levels in words: ``level N`` (from N up), ``level N only``, ``levels N to M``."""
+        if self.below is None:
+            return f"level {self.level}"
+        if self.below == self.level + 1:
+            return f"level {self.level} only"
+        return f"levels {self.level} to {self.below - 1}"
 
     def overlaps(self, centres: np.ndarray, cell_size: float) -> np.ndarray:
         """Whether the footprint overlaps each square cell (rows of ``centres``) with positive area.
@@ -93,10 +108,17 @@ class Scene:
 
     @property
     def max_level(self) -> int:
-        return max((o.level for o in self.obstacles), default=0)
+        """The top level: the lowest from which the world no longer changes (an obstacle
+        appears at it or at a level below, or exists only below it)."""
+        return max([0, *(o.level for o in self.obstacles), *self._ends(self.obstacles)])
+
+    @staticmethod
+    def _ends(obstacles) -> list[int]:
+        return [o.below for o in obstacles if o.below is not None]
 
     def obstacles_at(self, level: int) -> tuple[Obstacle, ...]:
-        return tuple(o for o in self.obstacles if o.level <= level)
+        """The obstacles that exist at ``level``."""
+        return tuple(o for o in self.obstacles if o.exists_at(level))
 
     @property
     def motions(self) -> dict[str, Motion]:
@@ -104,7 +126,8 @@ class Scene:
         return {o.motion.body: o.motion for o in self.obstacles if o.motion is not None}
 
     def occupancy(self, cell_size: float | None = None, level: int = 0) -> OccupancyGrid:
-        """The grid at ``cell_size`` (default the scene's) with obstacles of levels <= ``level``.
+        """The grid at ``cell_size`` (default the scene's) with the obstacles that exist at
+        ``level``.
 
         A cell is blocked when it lies outside the arena or a static obstacle's ground footprint
         overlaps its interior with positive area (touching an edge or corner does not count).
@@ -119,17 +142,26 @@ class Scene:
 
     @property
     def levels(self) -> tuple[int, ...]:
-        """Level 0 and every level at which a static obstacle appears: the occupancy at level L
-        is that of the highest of these <= L."""
-        return tuple(sorted({0} | {o.level for o in self.obstacles if not o.moving}))
+        """Level 0 and every level at which the static map changes (a static obstacle appears,
+        or one that exists only below it vanishes): the occupancy at level L is that of the
+        highest of these <= L."""
+        static = [o for o in self.obstacles if not o.moving]
+        return tuple(sorted({0, *(o.level for o in static), *self._ends(static)}))
 
     def occupancies(self, cell_size: float | None = None) -> Iterator[tuple[int, OccupancyGrid]]:
         """``(level, occupancy(cell_size, level))`` for each of :attr:`levels`, in order, each
-        built on the one before (every obstacle is rasterised once)."""
+        built on the one before: every obstacle is rasterised once, and the cells it covers are
+        counted in when it appears and out when it vanishes."""
         grid = OccupancyGrid.empty(self.bounds, self.cell_size if cell_size is None else cell_size)
-        blocked = grid.blocked.copy()
+        count = np.zeros(grid.shape, dtype=np.int32)
+        leaving: dict[int, list[tuple[tuple[slice, slice], np.ndarray]]] = {}
+        static = [o for o in self.obstacles if not o.moving]
         for level in self.levels:
-            for obstacle in self.obstacles:
-                if obstacle.level == level and not obstacle.moving:
-                    rasterise(obstacle.footprint, grid, blocked)
-            yield level, OccupancyGrid(grid.origin, grid.cell_size, blocked.copy())
+            for obstacle in static:
+                if obstacle.level == level and (cells := footprint_cells(obstacle.footprint, grid)):
+                    count[cells[0]] += cells[1]
+                    if obstacle.below is not None:
+                        leaving.setdefault(obstacle.below, []).append(cells)
+            for where, mask in leaving.pop(level, ()):
+                count[where] -= mask
+            yield level, OccupancyGrid(grid.origin, grid.cell_size, grid.blocked | (count > 0))

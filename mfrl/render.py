@@ -4,8 +4,9 @@
 
 Each top-down panel is an orthographic MuJoCo image of the scene composed at that level (only the
 obstacles that exist there) with the level's occupancy grid drawn over it: blocked cells
-hatched, cell edges, start and goal. The perspective view shows every obstacle and the vehicle
-hovering over the start.
+hatched red, cells under obstacles the vehicle flies over or under (outside the flight band)
+hatched lighter, with those obstacles drawn translucent, cell edges, start and goal. The
+perspective view shows every obstacle and the vehicle hovering over the start.
 
 Rendering is offscreen with ``mujoco.Renderer``. Without a display (no ``DISPLAY`` or
 ``WAYLAND_DISPLAY``) it uses OSMesa (Debian package ``libosmesa6``), or whatever ``MUJOCO_GL``
@@ -42,6 +43,7 @@ from mfrl.world.scene import Scene, load_scene
 __all__ = [
     "RenderError",
     "offscreen_renderer",
+    "passed_cells",
     "render_scene",
     "rendering_unavailable",
     "top_down_images",
@@ -51,6 +53,8 @@ __all__ = [
 IMAGE_SIZE = (960, 640)
 #: Geom group, hidden in the top-down views, that takes the obstacles absent from a panel's level.
 HIDDEN_GROUP = 5
+#: Opacity, in the top-down views, of the obstacles the vehicle flies over or under.
+PASSED_ALPHA = 0.35
 #: GL backend -> shared library it needs (ctypes name) and the Debian package that has it.
 _LIBRARIES = {"osmesa": ("OSMesa", "libosmesa6"), "egl": ("EGL", "libegl1")}
 
@@ -168,6 +172,13 @@ def _top_down(
     opt.geomgroup[HIDDEN_GROUP] = 0
     ids = {o.name: model.geom(o.name).id for o in scene.obstacles}
     saved, fovy = model.geom_group.copy(), float(model.vis.global_.fovy)
+    saved_rgba = model.geom_rgba.copy()
+    for o in scene.obstacles:
+        if not scene.blocks(o):  # translucent, so what lies under a deck shows
+            g = ids[o.name]
+            mat = int(model.geom_matid[g])
+            base = model.mat_rgba[mat] if mat >= 0 else model.geom_rgba[g]
+            model.geom_rgba[g] = (*base[:3], PASSED_ALPHA)
     flags = (mujoco.mjtRndFlag.mjRND_SHADOW, mujoco.mjtRndFlag.mjRND_REFLECTION)
     saved_flags = [int(r.scene.flags[f]) for f in flags]
     cw, ch = round(w / metres_per_px), round(h / metres_per_px)
@@ -195,6 +206,7 @@ def _top_down(
             out.append((image, extent))
     finally:
         model.geom_group[:] = saved
+        model.geom_rgba[:] = saved_rgba
         model.vis.global_.fovy = fovy
         for flag, value in zip(flags, saved_flags, strict=True):
             r.scene.flags[flag] = value
@@ -226,6 +238,19 @@ def _perspective(scene: Scene, data: mujoco.MjData, r: mujoco.Renderer) -> np.nd
     return r.render().copy()
 
 
+def passed_cells(scene: Scene, level: int) -> np.ndarray:
+    """Cells of the native grid at ``level`` that are free but lie under (or over) a static
+    obstacle the vehicle flies over or under: the footprints of the obstacles that exist there
+    and miss the flight band, less the blocked cells."""
+    grid = scene.occupancy(scene.cell_size, level)
+    centres = grid.centres()
+    covered = np.zeros(grid.n_cells, dtype=bool)
+    for o in scene.obstacles_at(level):
+        if not o.moving and not scene.blocks(o):
+            covered |= o.overlaps(centres, grid.cell_size)
+    return covered.reshape(grid.shape) & ~grid.blocked
+
+
 def _overlay(ax, scene: Scene, level: int, image: np.ndarray, extent) -> None:
     grid = scene.occupancy(scene.cell_size, level)
     outside = type(grid).empty(scene.bounds, grid.cell_size).blocked
@@ -250,6 +275,19 @@ def _overlay(ax, scene: Scene, level: int, image: np.ndarray, extent) -> None:
                 lw=0.6,
             )
         )
+    passed = np.argwhere(passed_cells(scene, level))
+    for ix, iy in passed:
+        ax.add_patch(
+            Rectangle(
+                (x0 + ix * c, y0 + iy * c),
+                c,
+                c,
+                facecolor=(1.0, 1.0, 1.0, 0.08),
+                edgecolor=(1.0, 1.0, 1.0, 0.7),
+                hatch="\\\\",
+                lw=0.4,
+            )
+        )
     for xy, label, colour in ((scene.start, "S", "#2ecc40"), (scene.goal, "G", "#ffdc00")):
         ax.plot(*xy, "o", ms=11, mfc=colour, mec="k")
         ax.annotate(label, xy, ha="center", va="center", fontsize=7, weight="bold")
@@ -259,7 +297,10 @@ def _overlay(ax, scene: Scene, level: int, image: np.ndarray, extent) -> None:
     ax.set_xlabel("x (m, east)")
     ax.set_ylabel("y (m, north)")
     n_obst = len(scene.obstacles_at(level))
-    ax.set_title(f"level {level}: {n_obst} obstacles, {len(cells)} blocked cells")
+    title = f"level {level}: {n_obst} obstacles, {len(cells)} blocked cells"
+    if len(passed):
+        title += f", {len(passed)} flown over or under"
+    ax.set_title(title)
 
 
 def render_scene(path: str | Path, out_dir: str | Path) -> list[Path]:
@@ -280,7 +321,10 @@ def render_scene(path: str | Path, out_dir: str | Path) -> list[Path]:
     fig, axes = plt.subplots(1, len(tops), figsize=(6.2 * len(tops), 6.4), squeeze=False)
     for level, (ax, (image, extent)) in enumerate(zip(axes[0], tops, strict=True)):
         _overlay(ax, scene, level, image, extent)
-    fig.suptitle(f"{stem}: occupancy of each ladder level (hatched: blocked)")
+    legend = "(hatched: blocked)"
+    if any(not scene.blocks(o) for o in scene.obstacles):
+        legend = "\n(hatched red: blocked; hatched light: flown over or under)"
+    fig.suptitle(f"{stem}: occupancy of each ladder level {legend}")
     fig.tight_layout()
     paths = [out / f"{stem}_levels.png", out / f"{stem}_perspective.png"]
     fig.savefig(paths[0], dpi=110)

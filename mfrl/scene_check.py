@@ -33,6 +33,8 @@ def check_scene(path: str | Path) -> str:
         f"cell size   {scene.cell_size:g} m: {nx} x {ny} = {grid.n_cells} cells"
         + (f" ({int(outside.sum())} outside the arena)" if outside.any() else ""),
         f"altitude    {scene.altitude:g} m",
+        f"band        {scene.band[0]:g} .. {scene.band[1]:g} m (altitude +- clearance "
+        f"{scene.clearance:g} m): obstacles block where they meet it",
         f"rewards     goal {r.goal:+g}, step {r.step:+g}, collision {r.collision:+g}",
         f"start       {_xy(scene.start)} in cell {start}",
         f"goal        {_xy(scene.goal)} in cell {goal}",
@@ -53,4 +55,11 @@ def check_scene(path: str | Path) -> str:
         lines.extend(_INDENT + more for more in listing[1:])
         path = "unreachable" if steps is None else f"reachable in {steps} moves"
         lines.append(f"{_INDENT}{n_blocked} blocked cells; goal {path}")
+        passed = [(o.name, o.passes(scene.band)) for o in obstacles]
+        ways = (("under", "flown under (above the band)"), ("over", "flown over (below it)"))
+        for way, what in ways:
+            names = [name for name, w in passed if w == way]
+            if names:
+                text = f"{len(names)} {what}: {', '.join(names)}"
+                lines.extend(_INDENT + t for t in textwrap.wrap(text, width=100 - len(_INDENT)))
     return "\n".join(lines)

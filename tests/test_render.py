@@ -72,3 +72,28 @@ def test_top_down_view_shows_ghosts_only_below_the_top_level(tmp_path) -> None:
     r, _, b = low[row, col].astype(float)
     assert b > r + 40 and b > 150  # blue
     assert np.abs(high[row, col].astype(int) - low[row, col]).max() > 40  # the floor instead
+
+
+def test_obstacles_flown_over_or_under_are_drawn_apart(tmp_path) -> None:
+    """The bridge: the deck and the low wall are translucent in the top-down view (the corridor
+    shows through the deck), and their free cells are the panel's lighter hatching."""
+    from mfrl.render import passed_cells
+
+    scene = load_scene(SCENES_DIR / "bridge.xml")
+    passed = {tuple(c) for c in np.argwhere(passed_cells(scene, 0))}
+    grid = scene.occupancy()
+    low_wall = {grid.cell_of((-5.0, y)) for y in range(-4, 5)}
+    under_deck = {grid.cell_of((x, 0.0)) for x in (-1.0, 0.0, 1.0)}
+    assert passed == low_wall | under_deck
+    assert not passed_cells(load_scene(SCENES_DIR / "four_walls.xml"), 1).any()
+    ((image, extent),) = top_down_images(scene)
+    x0, x1, y0, y1 = extent
+    h, w = image.shape[:2]
+
+    def brightness(x: float, y: float) -> float:
+        return float(image[int((y1 - y) / (y1 - y0) * h), int((x - x0) / (x1 - x0) * w)].mean())
+
+    floor, deck = brightness(-2.0, 0.0), brightness(0.0, 0.0)  # same checker colour
+    assert floor + 30 < deck < 220  # the floor through a translucent deck, not a white slab
+    paths = render_scene(SCENES_DIR / "bridge.xml", tmp_path)
+    assert all(p.read_bytes()[:8] == PNG for p in paths)

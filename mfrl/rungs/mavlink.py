@@ -601,7 +601,7 @@ class MavlinkRung(Rung):
             return None
         ux, uy = (float(v) for v in ACTIONS[action])
         tx, ty = float(target[0]), float(target[1])
-        anchor, safety = self.anchor, self.safety_distance
+        anchor, safety, band = self.anchor, self.safety_distance, self.scene.band
         corridor = CORRIDOR * self.grid.cell_size
         since = client.clock.now()
 
@@ -627,7 +627,7 @@ class MavlinkRung(Rung):
             dx, dy, dz = beam_world_direction(beam, att.roll, att.pitch, yaw)
             px, py, _ = anchor.to_scene(lp.x, lp.y, lp.z)
             seen = obstacle_ahead(
-                r.distance, (dx, dy, dz), -lp.z, (px, py), (tx, ty), (ux, uy), safety
+                r.distance, (dx, dy, dz), -lp.z, (px, py), (tx, ty), (ux, uy), safety, band
             )
             if not seen or abs(r.distance * (dx * uy - dy * ux)) > corridor:
                 return False  # far enough, or beside the path (a beam off the move's axis)

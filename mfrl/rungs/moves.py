@@ -9,7 +9,10 @@ the direction of travel (:func:`beam_toward`) is read. With ``r`` the distance i
 ``ahead`` the distance still to go to the target centre, the move is unsafe when the return lies
 nearer along the move than ``ahead + safety_distance`` (:func:`obstacle_ahead`): the target would
 leave less than ``safety_distance`` of clearance. A beam whose hit point lies below
-:data:`FLOOR_RETURN` sees the floor (a tilted vehicle), not an obstacle. The default safety
+:data:`FLOOR_RETURN` sees the floor (a tilted vehicle), not an obstacle; one whose hit point lies
+outside the scene's flight band (:attr:`Scene.band <mfrl.world.scene.Scene.band>`) sees an
+obstacle the vehicle flies over or under (a tilted beam reaching a kerb or a deck), which the
+grids do not count either. The default safety
 distance is :data:`SAFETY_FRACTION` of the cell (:func:`default_safety_distance`). What a rung
 does with an unsafe move (fly back to its cell centre, a blocked move) is the rung's; the reward
 and ``done`` of a move are :func:`mfrl.core.outcome`'s, through :meth:`Rung.transition
@@ -89,13 +92,16 @@ def obstacle_ahead(
     target: Sequence[float],
     direction: Sequence[float],
     safety: float,
+    band: tuple[float, float] | None = None,
 ) -> bool:
     """Whether a return at ``distance`` m along the unit world vector ``beam``, seen from
     ``beam_height`` m above the floor at ``position`` (x, y), leaves less than ``safety`` m of
     clearance before ``target`` on a move along the unit vector ``direction``; floor returns
-    never do."""
+    never do, nor returns whose hit point lies outside ``band`` (bottom and top heights, m)."""
     dx, dy, dz = beam
     if is_floor_return(distance, dz, beam_height):
+        return False
+    if band is not None and not band[0] < beam_height + distance * dz < band[1]:
         return False
     ux, uy = direction
     ahead = max(0.0, (target[0] - position[0]) * ux + (target[1] - position[1]) * uy)

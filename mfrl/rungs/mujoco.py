@@ -14,7 +14,8 @@ where the vehicle is at the end of the move, not snapped to a cell centre.
   would leave less than ``safety_distance`` of clearance at the target, the move is stopped: the
   vehicle flies back to and holds its start cell's centre for the rest of ``dt``; the move is
   blocked (collision reward, ``info["blocked"]``). Beams of a tilted vehicle that hit the floor
-  are ignored. ``safety_distance = 0`` turns it off.
+  are ignored, and so are returns from above or below the scene's flight band (a deck the
+  vehicle flies under, a kerb it flies over). ``safety_distance = 0`` turns it off.
 * **Arena.** A move whose target cell lies outside the arena is blocked (the vehicle holds its
   cell for ``dt``), as in the grid rung.
 * **Crash.** Any contact but a gentle landing (``Quadrotor.crashed``) ends the move and the
@@ -104,6 +105,7 @@ class MujocoRung(Rung):
         if self.dt <= 0 or self.safety_distance < 0 or range_noise < 0:
             raise ValueError("dt must be > 0, safety_distance and range_noise >= 0")
         self.altitude = float(scene.altitude)
+        self._band = scene.band  # returns outside it: obstacles flown over or under
         # Cells outside the arena (the geofence); obstacles are for the vehicle to find.
         self._outside = arena_mask(scene, c)
         self.model = compose(scene, self.level)
@@ -216,7 +218,7 @@ class MujocoRung(Rung):
     def _guard(self, beam: int, ux: float, uy: float, tx: float, ty: float):
         """A check that the move toward ``(tx, ty)`` keeps ``safety_distance`` clear ahead."""
         quad, xpos, xmat = self.quad, self._beam_xpos[beam], self._beam_xmat[beam]
-        ranges, rmax, safety = quad.ranges, self._range_max, self.safety_distance
+        ranges, rmax, safety, band = quad.ranges, self._range_max, self.safety_distance, self._band
         here, target, direction = quad.position_view, (tx, ty), (ux, uy)
 
         def unsafe() -> bool:
@@ -225,7 +227,9 @@ class MujocoRung(Rung):
                 return False
             beam_dir = (float(xmat[2]), float(xmat[5]), float(xmat[8]))  # beam = site z axis
             position = (float(here[0]), float(here[1]))
-            return obstacle_ahead(r, beam_dir, float(xpos[2]), position, target, direction, safety)
+            return obstacle_ahead(
+                r, beam_dir, float(xpos[2]), position, target, direction, safety, band
+            )
 
         return unsafe
 

@@ -42,9 +42,10 @@ from mfrl.world.scene.limits import (
     TOUCH_TOL,
 )
 from mfrl.world.scene.mjcf import OBSTACLE_TYPES, mujoco_error, numerics, obstacles, parse_xml, site
-from mfrl.world.scene.model import Motion, Obstacle, Scene
+from mfrl.world.scene.model import CLEARANCE, Motion, Obstacle, Scene
 
 __all__ = [
+    "CLEARANCE",
     "CUT_NAMES",
     "MAX_COORD",
     "MAX_FILE_BYTES",
@@ -110,6 +111,7 @@ def load_scene(path: str | Path) -> Scene:
             path, f"the native grid is too large: {e} (docs/scenes.md, Size limits)", element, line
         ) from None
     altitude = float(nums["altitude"][0]) if "altitude" in nums else 1.0
+    clearance = float(nums["clearance"][0]) if "clearance" in nums else CLEARANCE
     rewards = Rewards(*(float(v) for v in nums["rewards"])) if "rewards" in nums else Rewards()
     found = obstacles(path, spec, model, data, root, nums, lines)
     sites = {name: site(path, spec, model, data, name) for name in ("start", "goal")}
@@ -122,6 +124,7 @@ def load_scene(path: str | Path) -> Scene:
         altitude=altitude,
         rewards=rewards,
         obstacles=tuple(found),
+        clearance=clearance,
     )
     check_sites(scene, sites)
     check_reachable(scene, sites["goal"][1])

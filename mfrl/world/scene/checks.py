@@ -24,7 +24,8 @@ def _fmt(xy) -> str:
 
 
 def check_sites(scene: Scene, sites: dict[str, tuple[np.ndarray, int | None]]) -> None:
-    """Start and goal lie inside the arena, outside every obstacle, in free cells."""
+    """Start and goal lie inside the arena, outside every obstacle of any level that meets the
+    flight band, in free cells."""
     xmin, ymin, xmax, ymax = scene.bounds
     grid = OccupancyGrid.empty(scene.bounds, scene.cell_size)
     for name, (xy, line) in sites.items():
@@ -41,7 +42,7 @@ def check_sites(scene: Scene, sites: dict[str, tuple[np.ndarray, int | None]]) -
         cell = grid.cell_of(xy)
         square = grid.centre(cell)
         for ob in scene.obstacles:
-            if ob.moving:  # absent from the grid, like the occupancy
+            if ob.moving or not scene.blocks(ob):  # absent from the grid, like the occupancy
                 continue
             reach = ob.footprint.half_extent() + 0.5 * grid.cell_size
             if (np.abs(square - ob.footprint.centre) >= reach).any():
@@ -79,8 +80,8 @@ def check_reachable(scene: Scene, goal_line: int | None) -> None:
 def cut_obstacles(
     scene: Scene, grid: OccupancyGrid, level: int, region: np.ndarray, goal_region: np.ndarray
 ) -> list[Obstacle]:
-    """The static obstacles (that exist at ``level``) that wall in ``region``, the free cells
-    reachable from the start, and so keep it from ``goal_region``.
+    """The static obstacles (that exist at ``level`` and meet the flight band) that wall in
+    ``region``, the free cells reachable from the start, and so keep it from ``goal_region``.
 
     Of the obstacles that block a cell next to ``region``: those that also block a cell next to
     ``goal_region`` (a wall between the two) if there are any; else those that also border
@@ -102,7 +103,7 @@ def cut_obstacles(
     centres = grid.centres()[candidates]
     touches: dict[str, list[Obstacle]] = {key: [] for key in cells}
     for ob in scene.obstacles_at(level):
-        if ob.moving:
+        if ob.moving or not scene.blocks(ob):
             continue
         hit = candidates[ob.overlaps(centres, grid.cell_size)]
         for key, mask in cells.items():

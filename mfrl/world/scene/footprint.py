@@ -1,8 +1,10 @@
-"""Ground footprints of obstacle geoms and their rasterisation onto an occupancy grid.
+"""Ground footprints of obstacle geoms, their rasterisation onto an occupancy grid, and their
+vertical extents.
 
 Every supported geom projects onto the ground plane as ``centre + A·disc ⊕ Σ [-1, 1]·g_i``: an
 ellipse plus a zonotope (docs/scenes.md, "Occupancy grids"). A cell is covered when the footprint
 overlaps its interior with positive area (:data:`~mfrl.world.scene.limits.TOUCH_TOL` of slack).
+Onto the vertical axis every geom projects to an interval, :func:`vertical_extent`.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ import numpy as np
 from mfrl.world.grid import OccupancyGrid
 from mfrl.world.scene.limits import TOUCH_TOL
 
-__all__ = ["Footprint", "footprint_cells", "rasterise"]
+__all__ = ["Footprint", "footprint_cells", "rasterise", "vertical_extent"]
 
 
 @dataclass(frozen=True)
@@ -134,6 +136,28 @@ def rasterise(fp: Footprint, grid: OccupancyGrid, blocked: np.ndarray) -> None:
     if cells is not None:
         where, mask = cells
         blocked[where] |= mask
+
+
+def vertical_extent(
+    geom_type: str, pos: np.ndarray, rot: np.ndarray, size: np.ndarray
+) -> tuple[float, float]:
+    """``(bottom, top)`` heights of a geom at world ``pos`` and rotation ``rot``: exact, the
+    support of the shape along world z."""
+    up = rot[2, :]  # world z in the geom's local axes
+    s = size
+    if geom_type == "box":
+        half = float(np.abs(up) @ s)
+    elif geom_type == "sphere":
+        half = float(s[0])
+    elif geom_type == "ellipsoid":
+        half = float(np.linalg.norm(up * s))
+    elif geom_type == "capsule":
+        half = float(abs(up[2]) * s[1] + s[0])
+    elif geom_type == "cylinder":
+        half = float(abs(up[2]) * s[1] + s[0] * math.hypot(up[0], up[1]))
+    else:
+        raise ValueError(f"unsupported obstacle type {geom_type!r}")
+    return float(pos[2]) - half, float(pos[2]) + half
 
 
 def _zonotope(gens: np.ndarray) -> np.ndarray:

@@ -94,7 +94,7 @@ def numerics(
     Motions are returned under ``motion:<body>`` (``ax ay period phase_deg``). ``lines`` gets the
     element and line of each setting, by key.
     """
-    counts = {"arena": 4, "cell_size": 1, "altitude": 1, "rewards": 3}
+    counts = {"arena": 4, "cell_size": 1, "altitude": 1, "clearance": 1, "rewards": 3}
     found: dict[str, np.ndarray] = {}
     for num in spec.numerics:
         if not num.name.startswith(PREFIX):
@@ -118,12 +118,13 @@ def numerics(
             raise SceneError(
                 path, f"needs xmin < xmax and ymin < ymax, got {data.tolist()}", element, line
             )
-        if key in ("cell_size", "altitude") and not data[0] > 0:
+        if key in ("cell_size", "altitude", "clearance") and not data[0] > 0:
             raise SceneError(path, f"must be positive, got {data[0]:g}", element, line)
         low, high, unit = {
             "arena": (-MAX_COORD, MAX_COORD, " m"),
             "cell_size": (MIN_CELL, MAX_COORD, " m"),
             "altitude": (MIN_CELL, MAX_COORD, " m"),
+            "clearance": (MIN_CELL, MAX_COORD, " m"),
             "rewards": (-MAX_REWARD, MAX_REWARD, ""),
         }[key]
         if not ((data >= low) & (data <= high)).all():

@@ -1,4 +1,9 @@
-"""What a loaded scene is: :class:`Scene`, its :class:`Obstacle` geoms and their :class:`Motion`."""
+"""What a loaded scene is: :class:`Scene`, its :class:`Obstacle` geoms and their :class:`Motion`.
+
+An obstacle blocks a rung's cells only where it exists (its levels) and where its vertical
+extent meets the scene's flight band, the altitude +- the clearance (:attr:`Scene.band`): the
+vehicle rungs fly at the altitude, so they fly over a kerb and under a deck.
+"""
 
 from __future__ import annotations
 
@@ -11,9 +16,16 @@ import numpy as np
 
 from mfrl.core import Rewards
 from mfrl.world.grid import OccupancyGrid
-from mfrl.world.scene.footprint import Footprint, footprint_cells, rasterise
+from mfrl.world.scene.footprint import Footprint, footprint_cells, rasterise, vertical_extent
+from mfrl.world.scene.limits import TOUCH_TOL
 
-__all__ = ["Motion", "Obstacle", "Scene"]
+__all__ = ["CLEARANCE", "Motion", "Obstacle", "Scene"]
+
+#: Default half height of the flight band, metres (``mfrl:clearance``). The quadrotor reaches
+#: 0.05 m above and 0.1 m below its centre when level, and with its rotors 0.35 m out it reaches
+#: about 0.25 m either way at its 35-degree tilt limit; its altitude stays within 0.06 m of the
+#: set point on grid moves, in wind too. 0.5 m keeps a margin of about twice that.
+CLEARANCE = 0.5
 
 
 @dataclass(frozen=True, eq=False)
@@ -92,6 +104,22 @@ class Obstacle:
         """Whether the point ``xy`` lies strictly inside the footprint."""
         return bool(self.overlaps(np.asarray(xy, dtype=float)[:2], 0.0)[0])
 
+    @cached_property
+    def heights(self) -> tuple[float, float]:
+        """``(bottom, top)``: the heights of its lowest and highest points, metres."""
+        return vertical_extent(self.geom_type, self.pos, self.rot, self.size)
+
+    def passes(self, band: tuple[float, float]) -> str | None:
+        """How a vehicle flying in ``band`` (bottom, top heights) passes the obstacle:
+        ``"over"`` when it lies wholly below the band, ``"under"`` when wholly above, None
+        when it meets the band (with more than a touch) and blocks."""
+        bottom, top = self.heights
+        if top <= band[0] + TOUCH_TOL:
+            return "over"
+        if bottom >= band[1] - TOUCH_TOL:
+            return "under"
+        return None
+
 
 @dataclass(frozen=True, eq=False)
 class Scene:
@@ -105,6 +133,17 @@ class Scene:
     altitude: float  # flight altitude of the vehicle rungs, metres
     rewards: Rewards
     obstacles: tuple[Obstacle, ...]
+    clearance: float = CLEARANCE  # half height of the flight band, metres
+
+    @property
+    def band(self) -> tuple[float, float]:
+        """``(bottom, top)`` of the flight band: the heights where an obstacle blocks the
+        vehicle rungs' moves, the altitude +- the clearance."""
+        return self.altitude - self.clearance, self.altitude + self.clearance
+
+    def blocks(self, obstacle: Obstacle) -> bool:
+        """Whether ``obstacle`` meets the flight band (where it exists, it blocks cells)."""
+        return obstacle.passes(self.band) is None
 
     @property
     def max_level(self) -> int:
@@ -129,24 +168,29 @@ class Scene:
         """The grid at ``cell_size`` (default the scene's) with the obstacles that exist at
         ``level``.
 
-        A cell is blocked when it lies outside the arena or a static obstacle's ground footprint
-        overlaps its interior with positive area (touching an edge or corner does not count).
-        Moving obstacles are absent: the grid is the static map.
+        A cell is blocked when it lies outside the arena or the ground footprint of a static
+        obstacle that meets the flight band (:meth:`blocks`) overlaps its interior with positive
+        area (touching an edge or corner does not count). Moving obstacles are absent: the grid
+        is the static map.
         """
         grid = OccupancyGrid.empty(self.bounds, self.cell_size if cell_size is None else cell_size)
         blocked = grid.blocked.copy()
-        for obstacle in self.obstacles_at(level):
-            if not obstacle.moving:
+        for obstacle in self._blocking():
+            if obstacle.exists_at(level):
                 rasterise(obstacle.footprint, grid, blocked)
         return OccupancyGrid(grid.origin, grid.cell_size, blocked)
 
     @property
     def levels(self) -> tuple[int, ...]:
-        """Level 0 and every level at which the static map changes (a static obstacle appears,
-        or one that exists only below it vanishes): the occupancy at level L is that of the
-        highest of these <= L."""
-        static = [o for o in self.obstacles if not o.moving]
+        """Level 0 and every level at which the static map changes (a static obstacle that meets
+        the flight band appears, or one that exists only below it vanishes): the occupancy at
+        level L is that of the highest of these <= L."""
+        static = self._blocking()
         return tuple(sorted({0, *(o.level for o in static), *self._ends(static)}))
+
+    def _blocking(self) -> list[Obstacle]:
+        """The static obstacles that meet the flight band: those the occupancy grids hold."""
+        return [o for o in self.obstacles if not o.moving and self.blocks(o)]
 
     def occupancies(self, cell_size: float | None = None) -> Iterator[tuple[int, OccupancyGrid]]:
         """``(level, occupancy(cell_size, level))`` for each of :attr:`levels`, in order, each
@@ -155,7 +199,7 @@ class Scene:
         grid = OccupancyGrid.empty(self.bounds, self.cell_size if cell_size is None else cell_size)
         count = np.zeros(grid.shape, dtype=np.int32)
         leaving: dict[int, list[tuple[tuple[slice, slice], np.ndarray]]] = {}
-        static = [o for o in self.obstacles if not o.moving]
+        static = self._blocking()
         for level in self.levels:
             for obstacle in static:
                 if obstacle.level == level and (cells := footprint_cells(obstacle.footprint, grid)):

@@ -253,13 +253,59 @@ def test_generated_scene_renders(tmp_path):
 
 # --- the frozen suite -------------------------------------------------------------------------
 def test_suite_spans_sizes_kinds_and_misleads():
-    assert len(SUITE_FILES) >= 16
+    assert len(SUITE_FILES) >= 28
     specs = [_command(f) for f in SUITE_FILES]
     sizes = {(int(a[6]), int(a[7])) for a in specs}
     assert (11, 11) in sizes and (31, 31) in sizes
     assert all(11 <= w <= 31 and 11 <= h <= 31 for w, h in sizes)
     assert {a[2] for a in specs} == set(KINDS)
-    assert {a[9] for a in specs} == {"none", "shortcuts"}
+    assert {a[9] for a in specs} == {"none", "shortcuts", "walls", "both"}
+    for mislead in ("walls", "both"):  # every kind, small and large
+        assert {a[2] for a in specs if a[9] == mislead} == set(KINDS)
+        assert {11, 31} <= {int(a[6]) for a in specs if a[9] == mislead}
+
+
+def test_suite_walls_scenes_mirror_their_shortcuts_scenes():
+    """A ``walls`` file is the ``shortcuts`` file of its kind, size and seed, levels swapped."""
+    pairs = 0
+    for path in SUITE_FILES:
+        if "_walls_" not in path.name:
+            continue
+        twin = path.with_name(path.name.replace("_walls_", "_shortcuts_"))
+        walls = load_scene(path)
+        assert walls.max_level == 1 and all(o.level == 0 for o in walls.obstacles)
+        if twin.exists():
+            pairs += 1
+            shortcuts = load_scene(twin)
+            for a, b in ((0, 1), (1, 0)):
+                mirror = shortcuts.occupancy(level=b).blocked
+                assert (walls.occupancy(level=a).blocked == mirror).all()
+    assert pairs >= 3
+
+
+BOTH_FILES = [p for p in SUITE_FILES if "_both_" in p.name]
+
+
+@pytest.mark.parametrize("path", BOTH_FILES, ids=lambda p: p.stem)
+def test_suite_both_scenes_mislead_each_way(path):
+    """Gates close openings of level 0, and every level-1 shortest route passes a ghost: shut
+    the ghosts at level 1 and its path grows."""
+    import numpy as np
+
+    from mfrl.world.grid import OccupancyGrid
+
+    scene = load_scene(path)
+    gates = [o for o in scene.obstacles if o.level == 1]
+    ghosts = [o for o in scene.obstacles if o.below == 1]
+    assert gates and ghosts
+    top = scene.occupancy(level=1)
+    shut = top.blocked.copy()
+    for o in ghosts:
+        shut |= o.overlaps(top.centres(), top.cell_size).reshape(shut.shape)
+    start, goal = top.cell_of(scene.start), top.cell_of(scene.goal)
+    longer = OccupancyGrid(top.origin, top.cell_size, shut).shortest_path_steps(start, goal)
+    assert longer is None or longer > top.shortest_path_steps(start, goal)
+    assert np.any(top.blocked & ~scene.occupancy(level=0).blocked)  # the gates block cells
 
 
 @pytest.mark.parametrize("path", SUITE_FILES, ids=lambda p: p.stem)

@@ -12,11 +12,10 @@ leave less than ``safety_distance`` of clearance. A beam whose hit point lies be
 :data:`FLOOR_RETURN` sees the floor (a tilted vehicle), not an obstacle; one whose hit point lies
 outside the scene's flight band (:attr:`Scene.band <mfrl.world.scene.Scene.band>`) sees an
 obstacle the vehicle flies over or under (a tilted beam reaching a kerb or a deck), which the
-grids do not count either. The default safety
-distance is :data:`SAFETY_FRACTION` of the cell (:func:`default_safety_distance`). What a rung
-does with an unsafe move (fly back to its cell centre, a blocked move) is the rung's; the reward
-and ``done`` of a move are :func:`mfrl.core.outcome`'s, through :meth:`Rung.transition
-<mfrl.rungs.base.Rung.transition>`.
+grids do not count either. The default safety distance is :data:`SAFETY_FRACTION` of the cell
+(:func:`default_safety_distance`). What a rung does with an unsafe move (fly back to its cell
+centre, a blocked move) is the rung's; the reward and ``done`` of a move are
+:func:`mfrl.core.outcome`'s, through :meth:`Rung.transition <mfrl.rungs.base.Rung.transition>`.
 """
 
 from __future__ import annotations

@@ -167,11 +167,17 @@ class ARMFRL(Agent):
     def observed(self, d: int) -> np.ndarray:
         """How often each pair moved by each cell offset (S, A, K), K = :data:`OFFSETS`: rung
         ``d``'s own samples where it has some, else (where ``d`` trusts the rung below) the rung
-        below's."""
+        below's most frequent offset."""
         h = self.hits[d]
         if d > 0:
+            # What the rung below says is where a move goes, not how noisy it is there (its noise
+            # is its own: planning the top rung with the bottom's 0.3 m noise favours detours).
+            lower = self.observed(d - 1)[self.below[d]]
+            mode = np.zeros_like(lower)
+            np.put_along_axis(mode, lower.argmax(axis=-1)[..., None], 1, axis=-1)
+            mode[lower.sum(axis=-1) == 0] = 0
             take = (self.counts[d] == 0) & self.trusted[d]
-            h = np.where(take[..., None], self.observed(d - 1)[self.below[d]], h)
+            h = np.where(take[..., None], mode, h)
         return h
 
     def _tabular(self, d: int, *, optimistic: bool) -> TabularModel:

@@ -32,7 +32,7 @@ covers that case.
 Switching: in rung ``d > 0`` the agent steps down when the chosen pair is unknown in ``d``, is
 trusted there, and is unknown in ``d - 1`` too (the rung below can teach it cheaply; the action is
 then taken there). In rung ``d < top`` it steps up once rung ``d``'s greedy route from where it is
-to the goal uses known pairs only. Learning ends at a top-rung goal reached from the start when the
+to the goal uses known pairs only. Learning ends at any top-rung goal once the
 greedy route from the start has been flown, pair by pair, in the top rung. It also ends, with
 ``converged = false`` and ``stop_reason``, when an episode in any rung takes one pair more than
 ``repeat_limit`` times (a loop its model does not explain) or no top-rung goal came in ``stall``
@@ -340,8 +340,8 @@ class ARMFRL(Agent):
         if self.d != self.top:
             return
         self.top_since_goal = 0
-        if not self.from_start:
-            return
+        # Any top-rung goal will do (an episode that began where a step up put the agent too):
+        # what is checked is the route from the start, pair by pair.
         pairs = self.route(self.top, self.ladder.top.start_cell)
         if pairs is not None and all(self.top_count[c, u] > 0 for c, u in pairs):
             self.converged = True

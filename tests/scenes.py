@@ -45,3 +45,13 @@ def write_scene(path: Path, world: str, **options: object) -> Path:
     """:func:`scene_xml` written to ``path``."""
     path.write_text(scene_xml(world, **options))  # type: ignore[arg-type]
     return path
+
+
+# 7 x 7 cells; the level-0 wall leaves a gap at x = 2, 3 in row y = 0; level 1 closes x = 2.
+TINY = scene_xml(
+    '\n    <geom name="wall_a" class="level0" pos="-1 0 1" size="2.5 0.5 1"/>'
+    '\n    <geom name="wall_b" class="level1" pos="2 0 1" size="0.5 0.5 1"/>',
+    custom='\n    <numeric name="mfrl:rewards" data="50 -1 -20"/>',
+    levels=("level0", "level1"),
+    model="tiny",
+)

@@ -13,17 +13,7 @@ from mfrl.errors import ConfigError
 from mfrl.evaluate import rollout
 from mfrl.ladder import Ladder, make_rung, resolve_rungs
 from mfrl.world.scene import load_scene
-from scenes import scene_xml
-
-# 7 x 7 cells; the level-0 wall leaves a gap at x = 2, 3 in row y = 0; level 1 closes x = 2, so
-# the rung below shows the top rung a shortcut that is not there.
-TINY = scene_xml(
-    '\n    <geom name="wall_a" class="level0" pos="-1 0 1" size="2.5 0.5 1"/>'
-    '\n    <geom name="wall_b" class="level1" pos="2 0 1" size="0.5 0.5 1"/>',
-    custom='\n    <numeric name="mfrl:rewards" data="50 -1 -20"/>',
-    levels=("level0", "level1"),
-    model="tiny",
-)
+from scenes import TINY
 
 
 @pytest.fixture(scope="module")

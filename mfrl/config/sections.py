@@ -9,16 +9,16 @@ from typing import Literal
 #: Rung types a ladder may name, bottom first; the registry in mfrl.ladder builds them.
 RUNG_TYPES = ("grid", "mujoco", "mujoco-wind", "mavlink")
 #: Learner names (mfrl.agents.AGENTS builds them); docs/config.md says what each one is.
-AGENTS = ("gp-mfrl", "gp-single", "rmax-mfrl", "rmax", "qlearning")
+AGENTS = ("gp-mfrl", "gp-single", "ar-mfrl", "rmax-mfrl", "rmax", "qlearning")
 #: Learners with a velocity GP.
-GP_AGENTS = ("gp-mfrl", "gp-single")
+GP_AGENTS = ("gp-mfrl", "gp-single", "ar-mfrl")
 
 
 @dataclass
 class RungConfig:
     """Parameters of one rung of the ladder (position in ``Config.rungs`` = position in ladder)."""
 
-    level: int | Literal["auto"] = "auto"  # obstacles of levels <= this exist; auto: 0 at bottom
+    level: int | Literal["auto"] = "auto"  # the obstacles of this scene level; auto: 0 at bottom
     cell_size: float | Literal["auto"] = "auto"  # auto: the scene's cell size
     dt: float | Literal["auto"] = "auto"  # Delta_i, seconds per action; auto: cell_size / speed
     cost: float | Literal["auto"] = "auto"  # cost per sample; auto: 10 ** position
@@ -85,6 +85,16 @@ class AgentConfig:
     # `history` actions on r + explore * sigma(s, a) (0: the thesis, which can loop for ever on a
     # wrong, confident model; docs/config.md).
     explore: float = 0.0
+    # ar-mfrl (docs/config.md): known below this latent variance; the discrepancy's prior
+    # variance (trust in the rung below); a contradiction, in moves; the distrusted
+    # neighbourhood's radius in cells; the loop and stall stops (stall 0: 4 per top-rung cell).
+    known_var: float = 0.05
+    known_samples: int = 3
+    trust_var: float = 0.01
+    contradiction: float = 0.5
+    distrust_radius: int = 1
+    repeat_limit: int = 10
+    stall: int = 0
     # R-max learners (rmax, rmax-mfrl; Cutler, Walsh & How):
     m: int | list[int] = 5  # samples of a state-action before it is known (KWIK threshold);
     # a list: one per rung, bottom first (m = 1 is KWIK-correct on a deterministic rung)

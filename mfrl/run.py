@@ -196,6 +196,7 @@ def _execute(
                 final_success=result.success_rate,
                 points=curve.points if curve else None,
                 schedule=curve.schedule.kind if curve else None,
+                steps=final_limit(cfg),
             )
         finally:
             eval_rung.close()

@@ -19,6 +19,8 @@ from mfrl.evaluation.compare import (
     ratio_rows,
     thresholds,
 )
+from mfrl.evaluation.metrics import final_score, never_return
+from mfrl.evaluation.report import metric_columns
 from mfrl.evaluation.stats import (
     paired_ratios,
     performance_profile,
@@ -37,7 +39,7 @@ def run(label, world, seed, m2, ret, total=100.0, **extra):
         "scene_name": world,
         "seed": seed,
         "m2_top_samples_to_optimal": m2,
-        "eval_mean_discounted_return": ret,
+        "final_score": ret,
         "m4_total_samples": total,
         **extra,
     }
@@ -58,7 +60,7 @@ def dominance_table() -> list[dict]:
 def test_known_dominance_gives_probability_of_improvement_one():
     rows = improvement_rows(dominance_table(), [], reps=300)
     got = {(r["metric"], r["x"], r["y"]): r for r in rows}
-    for metric in ("M2 top samples to optimal", "final discounted return"):
+    for metric in ("M2 top samples to optimal", "final score"):
         ab = got[(metric, "a", "b")]
         assert (ab["p_x_better"], ab["low"], ab["high"]) == (1.0, 1.0, 1.0)
         assert ab["worlds"] == 2 and ab["runs_x"] == ab["runs_y"] == 10
@@ -98,9 +100,7 @@ def test_profiles_on_a_hand_built_table():
         r["tau"]: r["fraction"] for r in rows if r["metric"].startswith("M2") and r["label"] == "a"
     }
     assert m2a[14.0] == 1.0 and m2a[12.0] == pytest.approx(0.6)
-    ret = {
-        r["tau"]: r for r in rows if r["metric"] == "final discounted return" and r["label"] == "a"
-    }
+    ret = {r["tau"]: r for r in rows if r["metric"] == "final score" and r["label"] == "a"}
     assert ret[5.0]["fraction"] == 1.0 and ret[9.0]["fraction"] == pytest.approx(0.2)
     assert ret[1.0]["fraction"] == 1.0  # every threshold of the group, b's included
     for r in rows:
@@ -179,3 +179,19 @@ def test_the_files_and_the_plot(tmp_path):
     drawn = plot_profiles(profiles, tmp_path / "plots", [])
     assert drawn is not None and drawn.name == "profiles.png" and drawn.stat().st_size > 0
     assert plot_profiles([], tmp_path / "plots", []) is None
+
+
+def test_the_final_score_puts_every_world_on_one_scale():
+    never = never_return(-1.0, 0.99, 400)
+    assert never == pytest.approx(-(1 - 0.99**400) / 0.01) and -99 < never < -98
+    assert final_score(19.0, 19.0, never) == 1.0 and final_score(never, 19.0, never) == 0.0
+    assert final_score(-200.0, 19.0, never) < 0  # collisions score below wandering
+    assert final_score(1.0, never, never) is None
+    summary = {
+        "scene": "/x/suite/maze_11x11_shortcuts_s1.xml",
+        "eval": {"mean_discounted_return": 0.0},
+        "metrics": {"optimal_return": 10.0, "never_return": -10.0, "to_optimal": None},
+    }
+    cols = metric_columns(summary)
+    assert cols["final_score"] == 0.5 and cols["never_return"] == -10.0
+    assert cols["scene_name"] == "maze_11x11_shortcuts_s1"

@@ -79,6 +79,8 @@ def test_protocol_run_writes_curve_and_metrics(tmp_path, agent):
     assert s["curve"]["schedule"] == "protocol" and s["curve"]["max_steps"] == 30
     m = s["metrics"]
     assert math.isfinite(m["optimal_return"])
+    assert m["never_return"] == pytest.approx(-(1 - 0.99**30) / 0.01)  # 30 steps of -1
+    assert metric_columns(s)["final_score"] <= 1.0 + 1e-9
     assert m["reached_optimal"] in (True, False)
     assert m["to_optimal"] is None or m["to_optimal"]["top_samples"] <= s["top_rung_samples"]
     assert m["samples"]["total"] == s["total_samples"]

@@ -110,7 +110,7 @@ def test_sweep_runs_writes_the_table_and_resumes_without_repeating(sweep_file, t
     # The comparisons: M2 (from the curve) and the final return, profiled and compared.
     assert (out / "plots" / "profiles.png").stat().st_size > 0
     profiles = (out / "profiles.csv").read_text()
-    assert "\nfinal discounted return,gp,0.05," in profiles and "\nM2 top samples" in profiles
+    assert "\nfinal score,gp,0.05," in profiles and "\nM2 top samples" in profiles
     improvement = (out / "improvement.csv").read_text().splitlines()
     assert len(improvement) == 1 + 2 * 2  # rmax against gp, per metric and varied noise value
     assert improvement[0].startswith("metric,rungs.1.noise,x,y,p_x_better,low,high")

@@ -36,7 +36,10 @@ class Metric:
 
 
 M2 = Metric("m2_top_samples_to_optimal", "M2 top samples to optimal", lower_is_better=True)
-FINAL_RETURN = Metric("eval_mean_discounted_return", "final discounted return", False)
+#: The final evaluation's mean discounted return on the scale of :func:`~mfrl.evaluation.metrics.
+#: final_score` (1: optimal, 0: wandering to the step limit), so worlds whose returns differ in
+#: scale share one profile; within a world it orders runs as the return does.
+FINAL_RETURN = Metric("final_score", "final score", lower_is_better=False)
 M4 = Metric("m4_total_samples", "M4 total samples", lower_is_better=True)
 #: Profiled and compared by probability of improvement.
 COMPARED = (M2, FINAL_RETURN)

@@ -68,6 +68,20 @@ def optimal_values(rung: Rung, gamma: float) -> np.ndarray:
     return value_iteration(true_model(rung), gamma, tol=1e-9, max_sweeps=100_000).V
 
 
+def never_return(step: float, gamma: float, steps: int) -> float:
+    """The discounted return of a roll-out that takes ``steps`` free moves and never reaches the
+    goal: ``step (1 - gamma^steps) / (1 - gamma)`` (what a policy that wanders scores)."""
+    return float(step * (1.0 - gamma**steps) / (1.0 - gamma))
+
+
+def final_score(ret: float, optimal: float, never: float) -> float | None:
+    """A return on a common scale across worlds: ``(ret - never) / (optimal - never)``, 1 for
+    the optimal return, 0 for wandering to the step limit, below 0 for worse (collisions);
+    None where the two references coincide."""
+    span = optimal - never
+    return float((ret - never) / span) if span > 0 else None
+
+
 def cost_at(samples_per_rung: Sequence[int], ratio: float) -> float:
     """Samples weighted by rung cost ``ratio ** i`` (rung 0 costs 1)."""
     return float(sum(n * ratio**i for i, n in enumerate(samples_per_rung)))
@@ -131,14 +145,18 @@ def run_metrics(
     final_success: float,
     points: Sequence[dict[str, Any]] | None,
     schedule: str | None,
+    steps: int | None = None,
 ) -> dict[str, Any]:
-    """M1-M5 of a finished run (``points``: its learning curve, final point last, or None)."""
+    """M1-M5 of a finished run (``points``: its learning curve, final point last, or None;
+    ``steps``: the final evaluation's step limit, for ``never_return``)."""
     V = optimal_values(rung, gamma)
     optimal = float(V[rung.start_cell])
     m2 = to_optimal(points, optimal, epsilon) if points else None
     n_top = samples_per_rung[top]
+    never = never_return(rung.scene.rewards.step, gamma, steps) if steps else None
     return {
         "optimal_return": optimal,
+        "never_return": never,
         "epsilon": epsilon,
         "curve": {"schedule": schedule, "points": len(points) if points else 0},
         "to_optimal": m2,

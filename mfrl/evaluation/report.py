@@ -13,7 +13,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from mfrl.evaluation.metrics import COST_RATIOS
+from mfrl.evaluation.metrics import COST_RATIOS, final_score
 from mfrl.evaluation.stats import Interval, stratified_bootstrap
 
 #: The table's columns aggregated by :func:`iqm_table`: (column, heading).
@@ -49,6 +49,12 @@ def metric_columns(summary: dict[str, Any]) -> dict[str, Any]:
     cols["m5_own_stop_top_samples"] = own.get("top_samples")
     cols["m5_false_convergence"] = own.get("false_convergence")
     cols["optimal_return"] = m.get("optimal_return")
+    cols["never_return"] = m.get("never_return")
+    ret = (summary.get("eval") or {}).get("mean_discounted_return")
+    known = None not in (ret, cols["optimal_return"], cols["never_return"])
+    cols["final_score"] = (
+        final_score(ret, cols["optimal_return"], cols["never_return"]) if known else None
+    )
     cols["start_value"] = summary.get("start_value")
     return cols
 

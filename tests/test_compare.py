@@ -136,6 +136,14 @@ def test_paired_ratios_on_a_hand_built_table():
     assert (m2["iqm_ratio"], m2["low"], m2["high"], m2["pairs"]) == (0.5, 0.5, 0.5, 8)
     m4 = got[("M4 total samples", "fast", "slow")]
     assert (m4["iqm_ratio"], m4["low"], m4["high"]) == (0.25, 0.25, 0.25)
+    assert m2["worlds"] == 2
+
+
+def test_a_world_where_neither_got_there_has_no_ratio():
+    rows = [run("x", "w1", 0, INF, 0.0), run("y", "w1", 0, INF, 0.0)]
+    rows += [run("x", "w2", 0, 4.0, 0.0), run("y", "w2", 0, 8.0, 0.0)]
+    (m2,) = [r for r in ratio_rows(rows, [], reps=50) if r["metric"].startswith("M2")]
+    assert (m2["pairs"], m2["worlds"], m2["iqm_ratio"]) == (1, 1, 0.5)
 
 
 def test_paired_ratios_of_zeros_and_nevers():

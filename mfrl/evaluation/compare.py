@@ -181,11 +181,10 @@ def ratio_rows(
                     if seeds:
                         ax.append(np.array([worlds[x][w][s] for s in seeds]))
                         ay.append(np.array([worlds[y][w][s] for s in seeds]))
-                if not ax:
+                ci = paired_ratios(ax, ay, reps=reps) if ax else None
+                if ci is None or ci.n == 0:
                     continue
-                ci = paired_ratios(ax, ay, reps=reps)
-                if ci.n == 0:
-                    continue
+                neither = [np.isinf(a) & np.isinf(b) for a, b in zip(ax, ay, strict=True)]
                 out.append(
                     {
                         "metric": metric.name,
@@ -196,7 +195,7 @@ def ratio_rows(
                         "low": ci.low,
                         "high": ci.high,
                         "pairs": ci.n,
-                        "worlds": len(ax),
+                        "worlds": sum(not n.all() for n in neither),
                     }
                 )
     return out

@@ -103,7 +103,7 @@ class AgentConfig:
     # variance (trust in the rung below); a contradiction, in moves; the distrusted
     # neighbourhood's radius in cells; the loop and stall stops (stall 0: 4 per top-rung cell).
     known_var: float = 0.05
-    known_samples: int = 3
+    known_samples: int | Literal["auto"] = "auto"  # auto: 3 on a rung with noise >= cell / 4
     trust_var: float = 0.01
     contradiction: float = 0.5
     distrust_radius: int = 1
@@ -386,7 +386,7 @@ RANGES: dict[str, Range] = {
     "agent.explore": _NONNEG,
     "agent.m_known": _SAMPLES,
     "agent.known_var": Range(0, BIG, low_open=True),
-    "agent.known_samples": Range(1, MAX_SAMPLES, integer=True),
+    "agent.known_samples": Range(1, MAX_SAMPLES, integer=True, auto=True),
     "agent.trust_var": Range(0, BIG, low_open=True),
     "agent.contradiction": _NONNEG,
     "agent.distrust_radius": Range(0, MAX_SAMPLES, integer=True),

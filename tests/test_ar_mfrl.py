@@ -97,7 +97,8 @@ def test_generalisation_alone_does_not_make_a_pair_known(tiny):
     for _ in range(60):
         ag.step()
     known, counts = ag.known(0), ag.counts[0]
-    assert np.all(counts[known] >= ag.cfg.agent.known_samples)
+    assert ag.known_samples == [3, 1]  # auto: the noisy bottom rung needs three
+    assert np.all(counts[known] >= 3)
     ladder.close()
 
 

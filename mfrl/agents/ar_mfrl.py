@@ -61,7 +61,10 @@ Z_SURPRISE = 4.0
 Z_CONTRADICTION = 3.0
 #: Cell offsets a move is counted by (dx, dy in -2..2), and each action's commanded offset.
 OFFSETS = np.array([(dx, dy) for dx in range(-2, 3) for dy in range(-2, 3)])
+STAY = int(np.flatnonzero((OFFSETS == 0).all(axis=1))[0])
 COMMANDED = np.array([int(np.flatnonzero((m == OFFSETS).all(axis=1))[0]) for m in MOVES])
+#: ``known_samples = "auto"`` on a rung whose position noise is at least a quarter of a cell.
+NOISY_SAMPLES = 3
 #: Default ``stall``: this many top-rung samples per top-rung cell without a goal (at least 200).
 STALL_PER_CELL = 4
 
@@ -109,6 +112,13 @@ class ARMFRL(Agent):
         #: below[d]: the cell of rung d - 1 holding each cell of rung d
         self.below = [None] + [cell_map(ladder[d].grid, ladder[d - 1].grid) for d in range(1, n)]
         self._known_cache: list[np.ndarray | None] = [None] * n
+        #: samples of a pair in a rung before it can be known there
+        self.known_samples = [
+            a.known_samples
+            if a.known_samples != "auto"
+            else (NOISY_SAMPLES if rc.noise >= 0.25 * rc.cell_size else 1)
+            for rc in rung_cfgs
+        ]
         self.plans: list[Plan | None] = [None] * n
         #: per rung: (variance, velocity, noise) and the optimistic MDP, until rung <= d learns
         self._model_cache: list[tuple[np.ndarray, np.ndarray, float] | None] = [None] * n
@@ -154,7 +164,7 @@ class ARMFRL(Agent):
         if self._known_cache[d] is None:
             kv = self.cfg.agent.known_var
             own = self.own_views[d]
-            m = self.cfg.agent.known_samples
+            m = self.known_samples[d]
             if own is None:
                 self._known_cache[d] = (self.counts[d] >= m) & (self.variance(d) < kv)
             else:
@@ -183,16 +193,19 @@ class ARMFRL(Agent):
     def _tabular(self, d: int, *, optimistic: bool) -> TabularModel:
         """Rung ``d``'s MDP. A known pair moves by the cell offsets its samples moved by, in
         proportion (R-max's empirical model; a GP's mean smooths a one-cell gap between walls
-        shut); an unknown pair, when ``optimistic``, by its commanded move, else by its samples'
-        offsets where it has any and its commanded move where not."""
+        shut); an unknown pair by its commanded move when ``optimistic``, else pessimistically
+        as a blocked move (the vehicle stays, with the collision reward)."""
         rung = self.ladder[d]
         grid = rung.grid
         hits = self.observed(d).astype(float)
         total = hits.sum(axis=-1)
-        commanded = np.zeros_like(hits)
-        commanded[:, np.arange(hits.shape[1]), COMMANDED] = 1.0
-        use = (self.known(d) & (total > 0)) if optimistic else total > 0
-        prob = np.where(use[..., None], hits / np.maximum(total, 1)[..., None], commanded)
+        unknown = np.zeros_like(hits)
+        if optimistic:
+            unknown[:, np.arange(hits.shape[1]), COMMANDED] = 1.0
+        else:
+            unknown[..., STAY] = 1.0
+        use = self.known(d) & (total > 0)
+        prob = np.where(use[..., None], hits / np.maximum(total, 1)[..., None], unknown)
         S, A, K = prob.shape
         nx, ny = grid.shape
         ix, iy = np.unravel_index(np.arange(S), grid.shape)
@@ -359,7 +372,8 @@ class ARMFRL(Agent):
         return self.plan(self.top, fresh=True).policy
 
     def exploitation(self) -> tuple[np.ndarray, float | None]:
-        """The top rung's plan on the model's mean (no optimism); cached plans left alone."""
+        """The top rung planned on what is known, without the optimism: known pairs as their samples
+        moved, unknown ones pessimistically (blocked); cached plans are left alone."""
         a, rung = self.cfg.agent, self.ladder.top
         plan = value_iteration(
             self._tabular(self.top, optimistic=False),

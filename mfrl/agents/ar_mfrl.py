@@ -104,6 +104,8 @@ class ARMFRL(Agent):
         #: trusted[i]: (S, A) pairs where rung i takes the rung below's knowledge
         self.trusted = [np.ones((r.grid.n_cells, A), dtype=bool) for r in ladder]
         self.contradictions = [0] * n
+        #: pairs whose trust was revoked because even the optimistic plan saw no way to the goal
+        self.revoked = [0] * n
         #: samples of each pair, per rung
         self.counts = [np.zeros((r.grid.n_cells, A), dtype=np.int64) for r in ladder]
         self.top_count = self.counts[-1]
@@ -282,6 +284,8 @@ class ARMFRL(Agent):
                 self.switch(d + 1, "up")
                 d = self.d
         cell = self._cell(d, self.position)
+        if d > 0 and self._hopeless(d, cell):
+            self._revoke_blocked_trust(d)
         action = int(self.plan(d).policy[cell])
         var = self.variance(d)
         if d > 0 and not self.known(d)[cell, action] and self.trusted[d][cell, action]:
@@ -342,6 +346,26 @@ class ARMFRL(Agent):
         self.trusted[d][near] = False
         self._stale(d)
 
+    def _hopeless(self, d: int, cell: int) -> bool:
+        """Even the optimistic plan of rung ``d`` sees no way from ``cell`` to the goal (its value
+        is that of wandering for ever). Every scene's goal is reachable on every level, so a pair
+        the model holds blocked is free."""
+        a = self.cfg.agent
+        never = self.ladder[d].scene.rewards.step / (1.0 - a.gamma)
+        return bool(self.plan(d).V[cell] <= never + a.vi_tol / (1.0 - a.gamma))
+
+    def _revoke_blocked_trust(self, d: int) -> None:
+        """Stop trusting the rung below wherever it says a move is blocked and rung ``d`` has not
+        tried it: those pairs are unknown again, so planned optimistically, so tried here."""
+        lower = self.observed(d - 1)[self.below[d]]
+        blocked = (lower.argmax(axis=-1) == STAY) & (lower.sum(axis=-1) > 0)
+        revoke = blocked & (self.counts[d] == 0) & self.trusted[d]
+        if not revoke.any():
+            return
+        self.trusted[d][revoke] = False
+        self.revoked[d] += int(revoke.sum())
+        self._stale(d)
+
     def _stop(self, reason: str) -> None:
         self.stop_reason = reason
         self.stopped = True
@@ -395,6 +419,7 @@ class ARMFRL(Agent):
             "stop_reason": self.stop_reason or "budget: max_samples reached",
             "contradictions_per_rung": list(self.contradictions),
             "distrusted_pairs_per_rung": [int((~t).sum()) for t in self.trusted],
+            "revoked_pairs_per_rung": list(self.revoked),
             "gp_points_per_rung": [self.mf.n(i) for i in range(len(self.ladder))],
             "rho_per_rung": [None] + [self.mf.rho(i) for i in range(1, len(self.ladder))],
             "gp": self.mf.summary(),

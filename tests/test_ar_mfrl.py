@@ -129,3 +129,33 @@ def test_options_are_checked():
         with pytest.raises(ConfigError) as e:
             from_dict(Config, {"agent": {"name": "ar-mfrl", key: bad}}, "")
         assert e.value.key == f"agent.{key}"
+
+
+def test_a_hopeless_plan_revokes_the_trust_in_untried_blocked_moves(tiny):
+    """If the rung below (noisy, or with walls only below) holds every way out blocked, even the
+    optimistic plan sees no way to the goal: the top rung stops trusting those verdicts it has
+    not tried itself, plans them optimistically again, and finds the goal reachable."""
+    from mfrl.agents.ar_mfrl import STAY
+
+    _, ladder, ag = make(tiny)
+    start = ladder.top.start_cell
+    low = ag.below[1][start]
+    here = ladder[0].grid.centres()[low]
+    r0, r1 = ladder[0], ladder[1]
+    for a in range(4):  # the rung below saw every move from the start blocked, three times
+        for _ in range(3):
+            ag.mf.add(0, here, a, here, r0.dt, ag.speeds[0])
+        ag.hits[0][low, a, STAY] = 3
+        ag.counts[0][low, a] = 3
+    top_here = r1.grid.centres()[start]
+    ag.own[1].add(top_here, 0, top_here, r1.dt, ag.speeds[1])  # one the top rung tried itself
+    ag.mf.add(1, top_here, 0, top_here, r1.dt, ag.speeds[1])
+    ag.counts[1][start, 0] = 1
+    ag.hits[1][start, 0, STAY] = 1
+    ag._stale(0)
+    assert ag.known(1)[start].all() and ag._hopeless(1, start)
+    ag._revoke_blocked_trust(1)
+    assert ag.revoked[1] == 3
+    assert not ag.trusted[1][start, 1:].any() and ag.trusted[1][start, 0]
+    assert not ag._hopeless(1, start)
+    ladder.close()

@@ -270,9 +270,7 @@ def obstacles(
         for a in arrays:
             a.setflags(write=False)
         found.append(
-            Obstacle(
-                label, OBSTACLE_TYPES[gtype], level, *arrays, motion=motion, below=below
-            )
+            Obstacle(label, OBSTACLE_TYPES[gtype], level, *arrays, motion=motion, below=below)
         )
         if len(found) > MAX_OBSTACLES:
             raise SceneError(

@@ -100,25 +100,30 @@ def main() -> None:
     print()
     rows = [r for x in worlds for r in me.get(x, {}).values()]
     i_me, i_single = interval(me, worlds, m2), interval(single, worlds, m2)
+
+    def at_most(x: float, y: float) -> bool:
+        """``x <= y``, and ``x`` finite: "never" is not at most anything."""
+        return math.isfinite(x) and x <= y
+
     targets = [
         ("converges with success >= 0.95 in every run", all(ok(r) for r in rows)),
-        (f"M2 IQM <= 0.5 x {args.single}", i_me.estimate <= 0.5 * i_single.estimate),
+        (f"M2 IQM <= 0.5 x {args.single}", at_most(i_me.estimate, 0.5 * i_single.estimate)),
         (
             "paired M2 ratio's upper bound < 1 on every world",
-            all(u < 1 for u in uppers if not math.isnan(u)),
+            all(u < 1 for u in uppers),
         ),
         (
             f"M4 IQM <= {args.single}",
-            interval(me, worlds, m4).estimate <= interval(single, worlds, m4).estimate,
+            at_most(interval(me, worlds, m4).estimate, interval(single, worlds, m4).estimate),
         ),
         (
             f"M3 IQM <= 0.5 x {args.single}",
-            interval(me, worlds, m3).estimate <= 0.5 * interval(single, worlds, m3).estimate,
+            at_most(interval(me, worlds, m3).estimate, 0.5 * interval(single, worlds, m3).estimate),
         ),
     ]
     if args.rmax in data:
         i_rmax = interval(data[args.rmax], worlds, m2)
-        met = i_me.estimate <= 0.25 * i_rmax.estimate
+        met = at_most(i_me.estimate, 0.25 * i_rmax.estimate)
         targets.insert(2, (f"M2 IQM <= 0.25 x {args.rmax}", met))
     print("Targets:")
     print()

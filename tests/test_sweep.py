@@ -107,12 +107,20 @@ def test_sweep_runs_writes_the_table_and_resumes_without_repeating(sweep_file, t
     assert row["samples_rung0"] == 0 and row["top_rung_samples"] == row["total_samples"]
     assert 0 <= row["eval_success_rate"] <= 1 and row["top_share"] == 1.0
     assert (out / "plots" / "learning_curves.png").stat().st_size > 0
+    # The comparisons: M2 (from the curve) and the final return, profiled and compared.
+    assert (out / "plots" / "profiles.png").stat().st_size > 0
+    profiles = (out / "profiles.csv").read_text()
+    assert "\nfinal score,gp,0.05," in profiles and "\nM2 top samples" in profiles
+    improvement = (out / "improvement.csv").read_text().splitlines()
+    assert len(improvement) == 1 + 2 * 2  # rmax against gp, per metric and varied noise value
+    assert improvement[0].startswith("metric,rungs.1.noise,x,y,p_x_better,low,high")
     summaries = {p: p.stat().st_mtime_ns for p in out.glob("runs/*/summary.json")}
     assert len(summaries) == 8
     # Restart: every run is finished, none is repeated, the table is the same.
     again = CliRunner().invoke(main, ["sweep", str(sweep_file), "--out", str(out), "--quiet"])
     assert again.exit_code == 0, again.output
     assert "ran 0, skipped 8 finished" in again.output
+    assert "probability of improvement" in again.output
     assert {p: p.stat().st_mtime_ns for p in summaries} == summaries
     assert pq.read_table(out / "results.parquet").to_pylist() == rows
     table = CliRunner().invoke(main, ["sweep", str(sweep_file), "--out", str(out), "--table-only"])
@@ -133,6 +141,27 @@ def test_sweep_runs_writes_the_table_and_resumes_without_repeating(sweep_file, t
     assert result.exit_code == 2 and "another config" in result.output
 
 
+def test_only_runs_a_slice_that_the_whole_sweep_then_skips(sweep_file, tmp_path):
+    sweep_file.write_text(SWEEP.format(budget=60))
+    out = tmp_path / "out"
+    args = ["sweep", str(sweep_file), "--out", str(out), "--quiet", "--no-plots", "--workers", "1"]
+    none = CliRunner().invoke(main, [*args, "--only", "nothing*"])
+    assert none.exit_code == 2 and "no run id" in none.output and not (out / "runs").exists()
+    part = CliRunner().invoke(main, [*args, "--only", "rmax__*__s0", "--only", "gp__*=0__s1"])
+    assert part.exit_code == 0, part.output
+    assert "--only: 3 of them" in part.output and "ran 3, skipped 0" in part.output
+    ran = sorted(p.parent.name for p in out.glob("runs/*/summary.json"))
+    assert ran == [
+        "gp__rungs.1.noise=0__s1",
+        "rmax__rungs.1.noise=0.05__s0",
+        "rmax__rungs.1.noise=0__s0",
+    ]
+    assert len(pq.read_table(out / "results.parquet")) == 3
+    rest = CliRunner().invoke(main, args)
+    assert rest.exit_code == 0 and "ran 5, skipped 3 finished" in rest.output
+
+
+@pytest.mark.timeout(900)  # a local Ray start on a loaded machine (mfrl.sweep.ray_backend)
 def test_sweep_on_a_local_ray_instance(sweep_file, tmp_path):
     pytest.importorskip("ray")
     sweep_file.write_text(SWEEP.format(budget=60).replace('"rungs.1.noise" = [0.0, 0.05]', ""))

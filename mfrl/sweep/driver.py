@@ -5,20 +5,31 @@ from __future__ import annotations
 
 import json
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
+from fnmatch import fnmatchcase
 from pathlib import Path
 from typing import Any
 
+from mfrl.evaluation.compare import improvement_rows, improvement_table, profile_rows, ratio_rows
 from mfrl.evaluation.report import format_table, iqm_table
 from mfrl.progress import ProgressBar
 from mfrl.rundir_lock import SWEEP_LOCK, acquire
 from mfrl.runlog import writes_to
-from mfrl.sweep.plots import plot_sweep
+from mfrl.sweep.plots import plot_profiles, plot_sweep
 from mfrl.sweep.pool import run_pool
 from mfrl.sweep.ray_backend import run_ray
 from mfrl.sweep.runs import check_spec, read_result, run_one
 from mfrl.sweep.spec import Sweep
-from mfrl.sweep.table import table_row, write_stats, write_table
+from mfrl.sweep.table import (
+    IMPROVEMENT_FILE,
+    PROFILES_FILE,
+    RATIOS_FILE,
+    table_row,
+    write_rows,
+    write_stats,
+    write_table,
+)
 
 RUNS_DIR = "runs"
 PLOTS_DIR = "plots"
@@ -36,6 +47,7 @@ class SweepResult:
     seconds: float
     files: list[Path]
     stats: str = ""  # the IQM [95% CI] table of M2 and M4 per label (stats.csv)
+    improvement: str = ""  # the probability of improvement of each pair (improvement.csv)
 
 
 def run_sweep(
@@ -47,20 +59,28 @@ def run_sweep(
     progress: bool = True,
     plots: bool = True,
     run: bool = True,
+    only: Sequence[str] = (),
 ) -> SweepResult:
     """Run every run of ``sweep`` not finished yet under ``out``; write the table and plots
-    (with ``run`` false: only the table and plots of the runs finished so far). A running sweep
-    holds ``out`` (``sweep.lock``): a second one on the same directory is refused. Ctrl-C stops
-    it: queued runs never start, and running ones stop (starting the sweep again resumes them)."""
+    (with ``run`` false: only the table and plots of the runs finished so far). ``only``: run
+    just the runs whose id matches one of these shell patterns (a slice); the table holds every
+    finished run. A running sweep holds ``out`` (``sweep.lock``): a second one on the same
+    directory is refused. Ctrl-C stops it: queued runs never start, and running ones stop
+    (starting the sweep again resumes them)."""
     if not run:
         with writes_to(out):
             out.mkdir(parents=True, exist_ok=True)
-        return _sweep(sweep, out, workers, ray_address, progress, plots, run)
+        return _sweep(sweep, out, workers, ray_address, progress, plots, run, only)
     lock = acquire(out, SWEEP_LOCK)
     try:
-        return _sweep(sweep, out, workers, ray_address, progress, plots, run)
+        return _sweep(sweep, out, workers, ray_address, progress, plots, run, only)
     finally:
         lock.release()
+
+
+def selected(run_id: str, only: Sequence[str]) -> bool:
+    """Whether a run is in the slice ``only`` (shell patterns of run ids; empty: every run)."""
+    return not only or any(fnmatchcase(run_id, pattern) for pattern in only)
 
 
 def _sweep(
@@ -71,6 +91,7 @@ def _sweep(
     progress: bool,
     plots: bool,
     run: bool,
+    only: Sequence[str],
 ) -> SweepResult:
     """``run_sweep`` once ``out`` is held (or, with ``run`` false, needs no holding)."""
     from mfrl.run import SUMMARY_FILE
@@ -83,13 +104,15 @@ def _sweep(
         if (dirs[s.id] / SUMMARY_FILE).exists():
             check_spec(dirs[s.id], s.config)
             done[s.id] = read_result(dirs[s.id])
-    todo = [s for s in specs if s.id not in done] if run else []
+    todo = [s for s in specs if s.id not in done and selected(s.id, only)] if run else []
     payload = [{"id": s.id, "dir": str(dirs[s.id]), "config": s.config} for s in todo]
     failed: dict[str, str] = {}
+    in_slice = [s for s in specs if selected(s.id, only)]
+    finished_in_slice = sum(s.id in done for s in in_slice)
     bar = ProgressBar(
-        f"runs ({len(done)} already done)",
-        len(specs),
-        completed=len(done),
+        f"runs ({finished_in_slice} already done)",
+        len(in_slice),
+        completed=finished_in_slice,
         enabled=progress,
         remaining=True,
     )
@@ -115,12 +138,24 @@ def _sweep(
             run_pool(payload, workers, finished)
     rows = [table_row(s, done[s.id]) for s in specs if s.id in done]
     files = write_table(rows, out)
-    stats = iqm_table(rows, list(sweep.vary))
+    varied = list(sweep.vary)
+    stats = iqm_table(rows, varied)
     if stats:
         files.append(write_stats(stats, out))
+    profiles = profile_rows(rows, varied)
+    improvement = improvement_rows(rows, varied)
+    for name, table in (
+        (PROFILES_FILE, profiles),
+        (IMPROVEMENT_FILE, improvement),
+        (RATIOS_FILE, ratio_rows(rows, varied)),
+    ):
+        if table:
+            files.append(write_rows(table, out / name))
     if plots and rows:
         curves = {s.id: done[s.id]["curve"] for s in specs if s.id in done}
-        files += plot_sweep(rows, curves, out / PLOTS_DIR, list(sweep.vary))
+        files += plot_sweep(rows, curves, out / PLOTS_DIR, varied)
+        drawn = plot_profiles(profiles, out / PLOTS_DIR, varied)
+        files += [drawn] if drawn else []
     return SweepResult(
         out=out,
         rows=rows,
@@ -130,6 +165,7 @@ def _sweep(
         seconds=time.perf_counter() - t0,
         files=files,
         stats=format_table(stats),
+        improvement=format_table(improvement_table(improvement)),
     )
 
 

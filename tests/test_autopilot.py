@@ -23,6 +23,7 @@ from autopilot_sitl import autopilot, missing
 from test_mavlink_support import REPO, WireTap
 
 from mfrl.config import Config, EvalConfig, RungConfig
+from mfrl.mavlink.autopilots import ARDUPILOT, PX4
 from mfrl.mavlink.client import IN_AIR, VehicleClient, client_options
 from mfrl.mavlink.failsafes import param_name, recommended, set_failsafes
 from mfrl.mavlink.preflight import format_checklist, preflight
@@ -161,7 +162,7 @@ def test_killed_learner_leaves_the_vehicle_to_its_failsafe_which_lands_it(name, 
     _need(name)
     scene_path = _scene(tmp_path)
     scene = load_scene(scene_path)
-    recs = recommended("PX4" if name == "px4" else "ArduPilot")
+    recs = recommended(PX4 if name == "px4" else ARDUPILOT)
     # ArduPilot boots with them too, so the test stands where parameters cannot be written yet
     boot = {"params": {r.name: r.value for r in recs}} if name == "ardupilot" else {}
     with autopilot(name, tmp_path / name, **boot) as sitl:
@@ -221,6 +222,40 @@ def test_killed_learner_leaves_the_vehicle_to_its_failsafe_which_lands_it(name, 
     # nobody but the autopilot acted: airborne when watched, then down and disarmed (PX4 lands
     # under a failsafe while its heartbeat shows the mode it fell back to, POSCTL)
     assert IN_AIR in states or "land" in modes, (modes, states)
+
+
+@pytest.mark.timeout(600)
+@pytest.mark.parametrize("name", AUTOPILOTS)
+def test_fly_set_failsafes_sets_them_and_reads_them_back(name, tmp_path):
+    """``mfrl fly --set-failsafes`` end to end: on loopback without consent to arm it sets the
+    recommended link-loss parameters, reads each back, shows the checklist item, and stops
+    before flying."""
+    _need(name)
+    scene_path = _scene(tmp_path)
+    config = tmp_path / "fly.toml"
+    timeouts = "".join(f"{k} = {v}\n" for k, v in TIMEOUTS.items())
+    config.write_text(
+        f'ladder = ["grid", "mavlink"]\n[[rungs]]\n[[rungs]]\nfence = {FENCE}\n{timeouts}'
+    )
+    with autopilot(name, tmp_path / name) as sitl:
+        cmd = [sys.executable, "-m", "mfrl.cli", "fly", "--connect", sitl.connect]
+        cmd += ["--config", str(config), "--scene", str(scene_path), "--set-failsafes"]
+        done = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=480)
+        out = done.stdout + done.stderr
+        settings = flight_settings(_rung_config(sitl.connect), load_scene(scene_path), (-2, -2))
+        client = VehicleClient(settings.address, client_options(settings))
+        try:
+            client.wait_heartbeat()
+            recs = recommended(client.autopilot)
+            values = {rec.name: client.get_param(param_name(client, rec.name)) for rec in recs}
+        finally:
+            client.close()
+    print(out)
+    assert done.returncode == 2 and "arming needs your consent" in out, out
+    for rec in recs:
+        assert values[rec.name] == rec.value, (rec, values)
+        assert f" = {rec.value:g} (was " in out, out
+    assert "[ OK ] link-loss failsafe" in out, out
 
 
 @pytest.mark.timeout(2700)

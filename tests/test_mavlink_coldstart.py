@@ -11,17 +11,18 @@ import numpy as np
 import pytest
 from test_mavlink_support import WireTap, load_small, peer_of, sitl_thread
 
-import mfrl.rungs.mavlink as rung_module
+import mfrl.rungs.mavlink.airborne as airborne
 from mfrl.config import RungConfig
 from mfrl.mavlink.client import ClientOptions, VehicleClient
 from mfrl.mavlink.errors import LinkTimeoutError, VehicleError
 from mfrl.mavlink.failsafes import recommended, set_failsafes
+from mfrl.mavlink.prepare import home_amsl
 from mfrl.mavlink.protocol import mavlink
 from mfrl.mavlink.readiness import readiness
 from mfrl.mavlink.relay import LossyRelay
-from mfrl.mavlink.sitl import HOME_AMSL
 from mfrl.rungs.base import ACTION_NAMES
 from mfrl.rungs.mavlink import MavlinkRung, prepare
+from mfrl.sitl import HOME_AMSL
 
 N, S, E, W = (ACTION_NAMES.index(a) for a in "NSEW")
 pytestmark = pytest.mark.timeout(180)
@@ -37,10 +38,18 @@ def test_a_cold_start_is_waited_for_with_progress_then_flown(scene, autopilot):
     said: list[str] = []
     # booting for 150 simulated s (7.5 s at 20x): not ready, then ready
     with sitl_thread(scene, autopilot=autopilot, boot_time=150) as v:
+        # what a client hears while it boots (the rung's own connection waits for a position,
+        # which ArduPilot sends only once it is ready)
+        peek = VehicleClient(peer_of(v.address), ClientOptions(connect_timeout=20.0))
+        try:
+            peek.wait_heartbeat()
+            peek.wait(lambda: "SYS_STATUS" in peek.messages, 20.0)
+            early = readiness(peek)
+        finally:
+            peek.close()
         rc = RungConfig(connect=peer_of(v.address), allow_arming=True, command_timeout=0.3)
         rung = MavlinkRung(scene, rc, echo=said.append)
         try:
-            early = readiness(rung.client)
             tr = rung.step(N)
             assert v.time >= 150  # it armed only once the vehicle was ready
         finally:
@@ -61,7 +70,7 @@ def test_a_take_off_accepted_but_not_climbing_is_retried_once_then_disarmed(scen
     # as PX4 does when asked before its estimator converged; the readiness wait is skipped here
     with sitl_thread(scene, autopilot="px4", boot_time=400) as v:
         monkeypatch.setattr(  # arms 100 s after boot, ready only after 400 s
-            rung_module, "wait_ready", lambda client, *a, **k: client.wait(v._armable, 60)
+            airborne, "wait_ready", lambda client, *a, **k: client.wait(v._armable, 60)
         )
         rc = RungConfig(connect=peer_of(v.address), allow_arming=True, command_timeout=0.3)
         rung = MavlinkRung(scene, rc, echo=lambda _: None)
@@ -131,7 +140,7 @@ def test_set_failsafes_writes_the_recommended_values_and_reads_them_back(scene, 
             lines = set_failsafes(client)
         finally:
             client.close()
-        recs = recommended(client.autopilot.name)
+        recs = recommended(client.autopilot)
         assert len(lines) == len(recs)
         for rec in recs:
             assert np.isclose(v.params[rec.name], rec.value)
@@ -149,7 +158,7 @@ def test_px4_take_off_is_sent_here_as_nan_not_at_zero_zero_where_px4_does_not_cl
             client.send_command(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, 0, 0, amsl)
             assert client.wait(lambda: v._stuck_takeoff, 10.0)  # accepted, "ready for takeoff"
             assert v.landed and not v.taking_off
-            client.takeoff(1.0, HOME_AMSL)  # ours: latitude and longitude NaN, "here"
+            client.takeoff(1.0, home_amsl(client))  # ours: latitude and longitude NaN, "here"
             assert client.wait(lambda: v.altitude > 0.5, 20.0)
         finally:
             client.close()

@@ -11,21 +11,20 @@ from pymavlink import mavutil
 from test_mavlink_support import listening_client, load_small, peer_of, sitl_thread
 
 from mfrl.config import RungConfig
+from mfrl.mavlink.autopilots import ARDUPILOT, PX4
 from mfrl.mavlink.client import ClientOptions, VehicleClient
 from mfrl.mavlink.errors import MavlinkError
-from mfrl.mavlink.preflight import format_checklist, preflight
-from mfrl.mavlink.protocol import (
-    ARDUPILOT,
+from mfrl.mavlink.params import (
     BYTEWISE,
     C_CAST,
-    PX4,
     decode_param,
     encode_param,
-    mavlink,
     param_encoding,
     param_message,
     value_bytes,
 )
+from mfrl.mavlink.preflight import format_checklist, preflight
+from mfrl.mavlink.protocol import mavlink
 from mfrl.mavlink.settings import flight_settings
 from mfrl.rungs.mavlink import prepare
 

@@ -17,9 +17,10 @@ from test_mavlink_support import (
 
 from mfrl.config import RungConfig
 from mfrl.core import ACTION_NAMES
+from mfrl.mavlink.autopilots import PX4
 from mfrl.mavlink.client import IN_AIR, ON_GROUND, ClientOptions, VehicleClient
 from mfrl.mavlink.errors import CommandRefusedError, LinkTimeoutError
-from mfrl.mavlink.protocol import MASK_POSITION, MASK_VELOCITY, PX4, mavlink
+from mfrl.mavlink.protocol import MASK_POSITION, MASK_VELOCITY, mavlink
 from mfrl.rungs.mavlink import MavlinkRung, prepare
 
 N, S, E, W = (ACTION_NAMES.index(a) for a in "NSEW")

@@ -24,7 +24,7 @@ from mfrl.config import Config, EvalConfig, RungConfig
 from mfrl.mavlink.address import Address, parse_address
 from mfrl.mavlink.client import ClientOptions, VehicleClient
 from mfrl.mavlink.protocol import mavlink
-from mfrl.mavlink.sitl import SitlOptions, SitlVehicle
+from mfrl.sitl import SitlOptions, SitlVehicle
 from mfrl.world.scene import Scene, load_scene
 from scenes import scene_xml
 

@@ -11,9 +11,9 @@ from hypothesis import strategies as st
 from mfrl.config import Config, RungConfig
 from mfrl.errors import ConfigError
 from mfrl.mavlink.address import parse_address
+from mfrl.mavlink.autopilots import ARDUPILOT, PX4
 from mfrl.mavlink.clock import VehicleClock
 from mfrl.mavlink.frames import Anchor, beam_of_rotation, beam_world_direction, rotation_of
-from mfrl.mavlink.protocol import ARDUPILOT, PX4
 from mfrl.mavlink.safety import Carrot
 from mfrl.mavlink.settings import with_connect
 

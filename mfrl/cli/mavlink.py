@@ -109,7 +109,7 @@ def sitl(
     from mfrl.config import resolve_scene
     from mfrl.mavlink.address import parse_address
     from mfrl.mavlink.protocol import load_signing_key
-    from mfrl.mavlink.sitl import SitlOptions, SitlVehicle
+    from mfrl.sitl import SitlOptions, SitlVehicle
     from mfrl.world.scene import load_scene
     from mfrl.world.wind import WindParams
 
@@ -155,11 +155,11 @@ def sitl(
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGUSR1, lambda *_: vehicle.toggle_cut())
         signal.signal(signal.SIGTERM, lambda *_: vehicle.stop())
-    name = "ArduPilot Copter" if autopilot == "ardupilot" else "PX4"
     click.echo(
-        f"mfrl sitl: {name}-like quadrotor, system {opts.system_id}, on {vehicle.address}; scene "
-        f"{sc.path.name}, start {sc.start[0]:g}, {sc.start[1]:g} = local NED origin, heading "
-        f"{heading:g} deg; speed-up {speedup:g}x, loss {loss:g}, latency {latency:g} ms",
+        f"mfrl sitl: {vehicle.profile.title}-like quadrotor, system {opts.system_id}, on "
+        f"{vehicle.address}; scene {sc.path.name}, start {sc.start[0]:g}, {sc.start[1]:g} = "
+        f"local NED origin, heading {heading:g} deg; speed-up {speedup:g}x, loss {loss:g}, "
+        f"latency {latency:g} ms",
         err=True,
     )
     try:
@@ -237,8 +237,9 @@ def fly(
         prepare_link(client, settings.connect_timeout, settings.ready_timeout, click.echo)
         checks = preflight(client, settings)
         click.echo(format_checklist(checks))
-        ap = client.autopilot.name if client.autopilot else ""
-        recs = ", ".join(f"{r.name} = {r.value:g}" for r in recommended(ap, settings.gcs_system_id))
+        recs = ", ".join(
+            f"{r.name} = {r.value:g}" for r in recommended(client.autopilot, settings.gcs_system_id)
+        )
         if set_failsafes and settings.dry_run:
             click.echo(f"dry run: would set the link-loss failsafes {recs}")
         elif set_failsafes:

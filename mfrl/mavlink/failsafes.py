@@ -19,6 +19,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from mfrl.errors import MfrlError
+from mfrl.mavlink.autopilots import ARDUPILOT, PX4, Autopilot
 
 __all__ = ["ALIASES", "Recommendation", "param_name", "recommended", "set_failsafes"]
 
@@ -33,22 +34,29 @@ class Recommendation:
     why: str
 
 
-def recommended(autopilot: str, gcs_system_id: int = 255) -> list[Recommendation]:
-    """The link-loss parameters ``mfrl fly`` recommends for ``autopilot`` (ArduPilot or PX4)."""
-    if autopilot == "ArduPilot":
-        return [
+def _recommendations(gcs_system_id: int) -> dict[int, list[Recommendation]]:
+    return {
+        ARDUPILOT.autopilot_id: [
             Recommendation("FS_GCS_ENABLE", 5, "land when the ground station's heartbeat stops"),
             Recommendation("FS_GCS_TIMEOUT", 5, "after 5 s without it"),
             Recommendation("SYSID_MYGCS", gcs_system_id, "our heartbeats are the ones counted"),
-        ]
-    if autopilot == "PX4":
-        return [
+        ],
+        PX4.autopilot_id: [
             Recommendation("COM_OBL_RC_ACT", 4, "land when the offboard setpoints stop"),
             Recommendation("COM_OF_LOSS_T", 1.0, "after 1 s without them"),
             Recommendation("NAV_DLL_ACT", 3, "land when the data link is lost"),
             Recommendation("COM_DL_LOSS_T", 5, "after 5 s without it"),
-        ]
-    raise MfrlError(f"no failsafe recommendation for autopilot {autopilot!r}")
+        ],
+    }
+
+
+def recommended(autopilot: Autopilot | None, gcs_system_id: int = 255) -> list[Recommendation]:
+    """The link-loss parameters ``mfrl fly`` recommends for ``autopilot`` (ArduPilot or PX4)."""
+    recs = _recommendations(gcs_system_id).get(autopilot.autopilot_id if autopilot else -1)
+    if recs is None:
+        name = autopilot.name if autopilot else "unknown"
+        raise MfrlError(f"no failsafe recommendation for autopilot {name!r}")
+    return recs
 
 
 def param_name(client, name: str) -> str:
@@ -69,7 +77,7 @@ def set_failsafes(client, gcs_system_id: int = 255) -> list[str]:
     if setter is None:  # pragma: no cover - a client without typed parameter writes
         raise MfrlError("this mfrl cannot set parameters")
     lines = []
-    for rec in recommended(ap.name, gcs_system_id):
+    for rec in recommended(ap, gcs_system_id):
         name = param_name(client, rec.name)
         before = client.get_param(name)
         setter(name, rec.value)

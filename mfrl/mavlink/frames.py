@@ -4,7 +4,10 @@ The grid is anchored at the take-off point: the scene's start cell centre is the
 ``anchor_ned = (north, east)`` (default the EKF origin, where the autopilot booted), the scene's
 ``+y`` axis points along the compass bearing ``heading_deg`` (clockwise from north) and ``+x``
 90 degrees clockwise from it, so with heading 0 scene x is east and y is north. Altitude is up
-from the take-off point, NED ``down = -altitude``.
+from the ground at the take-off point, whose local NED down is ``ground_down`` (the vehicle's
+estimate standing there before the take-off; 0 until it is known): ``down = ground_down -
+altitude``. The estimator's origin need not lie on the ground: PX4 SIH stood 0.6 m above its
+origin after boot, and its height estimate drifts further in flight.
 
 Rangefinders report ``DISTANCE_SENSOR.orientation`` as a ``MAV_SENSOR_ROTATION``: yaw steps of
 45 degrees clockwise seen from above (0 forward, 2 right, 6 left) and 25 (pitch 270) down. The
@@ -30,6 +33,7 @@ class Anchor:
     start: tuple[float, float]  # scene coordinates of the take-off point (start cell centre)
     heading_deg: float = 0.0  # compass bearing of the scene's +y axis
     anchor_ned: tuple[float, float] = (0.0, 0.0)  # local (north, east) of the take-off point
+    ground_down: float = 0.0  # local down of the ground at the take-off point
 
     @property
     def _cs(self) -> tuple[float, float]:
@@ -41,14 +45,14 @@ class Anchor:
         dx, dy = x - self.start[0], y - self.start[1]
         north = -dx * s + dy * c + self.anchor_ned[0]
         east = dx * c + dy * s + self.anchor_ned[1]
-        return north, east, -altitude
+        return north, east, self.ground_down - altitude
 
     def to_scene(self, north: float, east: float, down: float) -> tuple[float, float, float]:
         c, s = self._cs
         dn, de = north - self.anchor_ned[0], east - self.anchor_ned[1]
         x = -dn * s + de * c + self.start[0]
         y = dn * c + de * s + self.start[1]
-        return x, y, -down
+        return x, y, self.ground_down - down
 
     def velocity_to_scene(self, vn: float, ve: float) -> tuple[float, float]:
         c, s = self._cs

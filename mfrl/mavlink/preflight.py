@@ -24,9 +24,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from mfrl.mavlink.autopilots import ARDUPILOT, PX4
 from mfrl.mavlink.client import ON_GROUND, VehicleClient
 from mfrl.mavlink.frames import beam_of_rotation
-from mfrl.mavlink.protocol import mavlink
+from mfrl.mavlink.protocol import enum_name, mavlink
 from mfrl.mavlink.settings import FlightSettings
 
 __all__ = ["Check", "format_checklist", "preflight"]
@@ -37,7 +38,13 @@ BATTERY_FAIL, BATTERY_WARN = 30, 60
 #: Vehicle seconds to wait for a SYS_STATUS that shows the pre-arm checks passing (three of its
 #: 1 Hz reports: the one before the EKF was ready may be the latest).
 PREARM_WAIT = 3.0
-_MAV_TYPES = {2: "quadrotor", 13: "hexarotor", 14: "octorotor", 15: "tricopter", 4: "helicopter"}
+#: The vehicle types the rung flies.
+MULTICOPTERS = {
+    mavlink.MAV_TYPE_QUADROTOR,
+    mavlink.MAV_TYPE_HEXAROTOR,
+    mavlink.MAV_TYPE_OCTOROTOR,
+    mavlink.MAV_TYPE_TRICOPTER,
+}
 
 
 @dataclass(frozen=True)
@@ -72,19 +79,18 @@ def preflight(client: VehicleClient, settings: FlightSettings) -> list[Check]:
 
 def _autopilot(client: VehicleClient, hb) -> Check:
     ap = client.autopilot
-    kind = _MAV_TYPES.get(hb.type, f"MAV_TYPE {hb.type}")
+    name = enum_name("MAV_TYPE", hb.type)
+    kind = name.lower() if name != str(hb.type) else f"MAV_TYPE {hb.type}"
     if ap is None:
         return Check("autopilot", FAIL, f"autopilot {hb.autopilot}: only ArduPilot and PX4")
-    if hb.type not in (2, 13, 14, 15):
+    if hb.type not in MULTICOPTERS:
         return Check("autopilot", FAIL, f"{ap.name} {kind}: the rung flies multicopters only")
     ver = client.request_message(mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION, "AUTOPILOT_VERSION")
     if ver is None:
         return Check("autopilot", WARN, f"{ap.name} {kind}, version not reported")
     v = ver.flight_sw_version
     version = f"{v >> 24 & 0xFF}.{v >> 16 & 0xFF}.{v >> 8 & 0xFF}"
-    status = OK
-    if ap.name == "ArduPilot" and (v >> 24) < 4:
-        status = WARN
+    status = WARN if (v >> 24) < ap.min_major_version else OK
     return Check("autopilot", status, f"{ap.name} {version} {kind}, mode {client.mode}")
 
 
@@ -154,11 +160,8 @@ def _params(client: VehicleClient, s: FlightSettings) -> list[Check]:
     """geofence, speed limit, link-loss failsafe. A parameter the vehicle does not answer for
     (a lossy radio) is a warning that names it, never an error."""
     ap = client.autopilot
-    if ap is None:
-        return []
-    if ap.name == "ArduPilot":
-        return _ardupilot_params(client, s)
-    return _px4_params(client, s)
+    check = _PARAM_CHECKS.get(ap.autopilot_id) if ap is not None else None
+    return [] if check is None else check(client, s)
 
 
 def _ardupilot_params(client: VehicleClient, s: FlightSettings) -> list[Check]:
@@ -241,6 +244,10 @@ def _px4_params(client: VehicleClient, s: FlightSettings) -> list[Check]:
             "link-loss failsafe", OK, f"NAV_DLL_ACT = {dll:g} after {_g(dll_t, missing='?')} s"
         )
     return [fence, speed, failsafe]
+
+
+#: The parameter checks of each autopilot family, by HEARTBEAT.autopilot.
+_PARAM_CHECKS = {ARDUPILOT.autopilot_id: _ardupilot_params, PX4.autopilot_id: _px4_params}
 
 
 def _zero_off(value: float | None) -> float | None:

@@ -35,16 +35,27 @@ PROGRESS_EVERY = 5.0
 #: Estimator flags (``ESTIMATOR_STATUS_FLAGS`` = ArduPilot's ``EKF_STATUS_FLAGS`` bits 0-9) a
 #: flight needs, with what to call each when missing.
 NEEDED_FLAGS = {
-    1: "attitude",
-    2: "horizontal velocity",
-    4: "vertical velocity",
-    8: "horizontal position",
-    16: "absolute horizontal position",
-    32: "altitude",
+    mavlink.ESTIMATOR_ATTITUDE: "attitude",
+    mavlink.ESTIMATOR_VELOCITY_HORIZ: "horizontal velocity",
+    mavlink.ESTIMATOR_VELOCITY_VERT: "vertical velocity",
+    mavlink.ESTIMATOR_POS_HORIZ_REL: "horizontal position",
+    mavlink.ESTIMATOR_POS_HORIZ_ABS: "absolute horizontal position",
+    mavlink.ESTIMATOR_POS_VERT_ABS: "altitude",
 }
-CONST_POS_MODE = 128
-PX4_BAD_FLAGS = {1024: "GPS glitch", 2048: "accelerometer error"}
-ARDUPILOT_BAD_FLAGS = {1024: "EKF not initialised", 32768: "GPS glitching"}
+CONST_POS_MODE = mavlink.ESTIMATOR_CONST_POS_MODE
+#: What each estimator report's flags say is wrong (the bits above 9 differ), and what to call
+#: the estimator.
+BAD_FLAGS = {
+    "ESTIMATOR_STATUS": {
+        mavlink.ESTIMATOR_GPS_GLITCH: "GPS glitch",
+        mavlink.ESTIMATOR_ACCEL_ERROR: "accelerometer error",
+    },
+    "EKF_STATUS_REPORT": {
+        mavlink.EKF_UNINITIALIZED: "EKF not initialised",
+        mavlink.EKF_GPS_GLITCHING: "GPS glitching",
+    },
+}
+ESTIMATOR_NAMES = {"ESTIMATOR_STATUS": "estimator", "EKF_STATUS_REPORT": "EKF"}
 #: HEARTBEAT.system_status values of an autopilot still starting.
 BOOTING = {
     mavlink.MAV_STATE_UNINIT: "UNINIT",
@@ -102,21 +113,23 @@ def readiness(client, since: float = 0.0) -> Readiness:
         reasons.append(f"system status {BOOTING[hb.system_status]}")
     if client.local_position() is None:
         reasons.append("no LOCAL_POSITION_NED yet")
-    px4 = ap.name == "PX4"
-    est = client.messages.get("ESTIMATOR_STATUS" if px4 else "EKF_STATUS_REPORT")
+    report = ap.estimator_message
+    est = client.messages.get(report)
     if est is not None:
-        bad = PX4_BAD_FLAGS if px4 else ARDUPILOT_BAD_FLAGS
         # PX4 also sets CONST_POS_MODE whenever the vehicle is at rest (ekf_helper.cpp)
-        reasons += _estimator(int(est.flags), bad, "estimator" if px4 else "EKF", px4)
-    elif not px4:
-        reasons.append("no EKF_STATUS_REPORT yet")
+        at_rest = not ap.needs_estimator_report
+        reasons += _estimator(int(est.flags), BAD_FLAGS[report], ESTIMATOR_NAMES[report], at_rest)
+    elif ap.needs_estimator_report:
+        reasons.append(f"no {report} yet")
     st = client.messages.get("SYS_STATUS")
     if st is not None:
         prearm = mavlink.MAV_SYS_STATUS_PREARM_CHECK
         # PX4 reports the pre-arm bit in health only (not in present)
         reported = st.onboard_control_sensors_present | st.onboard_control_sensors_enabled
         reported &= prearm
-        if (reported or px4) and not st.onboard_control_sensors_health & prearm:
+        if (
+            reported or ap.prearm_in_health_only
+        ) and not st.onboard_control_sensors_health & prearm:
             sensors = _sensors(st)
             said = [
                 text
@@ -129,7 +142,7 @@ def readiness(client, since: float = 0.0) -> Readiness:
             if sensors:
                 what += f", unhealthy: {', '.join(sensors)}"
             reasons.append(what)
-    elif px4:
+    elif ap.prearm_in_health_only:
         reasons.append("no SYS_STATUS yet")
     return Readiness(not reasons, tuple(reasons))
 

@@ -1,0 +1,82 @@
+"""The mavlink rung's vertical datum: altitude above the ground, not above the estimator's origin
+(a part of :class:`~mfrl.rungs.mavlink.MavlinkRung`).
+
+The flight altitude is measured up from the ground at the take-off point
+(:attr:`~mfrl.mavlink.frames.Anchor.ground_down`): the vehicle's height estimate standing there
+before the take-off (kept on the client, so the evaluation rung taking the vehicle over in the
+air uses it too; else ``HOME_POSITION``). An estimator's origin need not lie on the ground, and
+its height estimate drifts: PX4 SIH stood 0.6 m above its origin after boot and 0.2 m more a
+few minutes later, so an altitude of 1 m above the origin was 0.2-0.4 m above the floor.
+
+With a downward rangefinder, the datum follows the ground it sees: between moves, when the
+vehicle is level and the reading valid and fresh, the ground is the position estimate plus the
+tilt-corrected range less the reading the rangefinder gave standing on the ground before the
+take-off; the datum moves to it when the two differ by more than :data:`GROUND_TOLERANCE`.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import replace
+
+from mfrl.mavlink.client import VehicleClient
+from mfrl.mavlink.frames import DOWN_ROTATION
+
+__all__ = ["GROUND_TOLERANCE", "MAX_TILT", "GroundDatum"]
+
+log = logging.getLogger("mfrl.mavlink")
+
+#: The datum moves to the ground the downward rangefinder sees when farther than this, m.
+GROUND_TOLERANCE = 0.1
+#: ... read only while the vehicle is tilted less than this, rad.
+MAX_TILT = math.radians(10.0)
+
+
+class GroundDatum:
+    """Where the ground is, in the vehicle's local NED."""
+
+    def _known_ground(self, client: VehicleClient) -> float:
+        """The ground's local down: the client's take-off ground, else HOME_POSITION's."""
+        if client.takeoff_ground is not None:
+            return client.takeoff_ground
+        home = client.messages.get("HOME_POSITION")
+        return float(home.z) if home is not None else self.anchor.ground_down
+
+    def _set_ground(self, client: VehicleClient, ground: float) -> None:
+        self.anchor = replace(self.anchor, ground_down=float(ground))
+        with client.lock:
+            if client.gate is not None:
+                client.gate.anchor = self.anchor
+
+    def _ground_reading(self, client: VehicleClient) -> None:
+        """Note what the downward rangefinder reads standing on the ground (before take-off)."""
+        r = client.ranges.get(DOWN_ROTATION)
+        valid = r is not None and r.distance < r.max_distance - 0.01
+        client.ground_range = r.distance if valid else None  # type: ignore[union-attr]
+
+    def _follow_ground(self, client: VehicleClient) -> None:
+        """Move the datum to the ground the downward rangefinder sees (see the module)."""
+        mount, r, lp = (
+            client.ground_range,
+            client.ranges.get(DOWN_ROTATION),
+            client.local_position(),
+        )
+        if mount is None or r is None or lp is None or r.distance >= r.max_distance - 0.01:
+            return
+        att = client.attitude_at(r.time)
+        if att is None or r.time < client.clock.now() - 1.0:
+            return
+        if abs(att.roll) > MAX_TILT or abs(att.pitch) > MAX_TILT:
+            return
+        ground = lp.z + r.distance * math.cos(att.roll) * math.cos(att.pitch) - mount
+        if abs(ground - self.anchor.ground_down) > GROUND_TOLERANCE:
+            log.warning(
+                "%s: the downward rangefinder puts the ground at local down %.2f m, not %.2f m "
+                "(the height estimate drifted): flying %g m above it",
+                client.peer,
+                ground,
+                self.anchor.ground_down,
+                self.altitude,
+            )
+            self._set_ground(client, ground)

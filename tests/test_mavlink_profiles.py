@@ -20,9 +20,9 @@ from scenes import scene_xml
 
 N, S, E, W = (ACTION_NAMES.index(a) for a in "NSEW")
 pytestmark = pytest.mark.timeout(300)
-#: PX4 leaves OFFBOARD after 1 s (COM_OF_LOSS_T) without a setpoint: 0.2 s of wall time here,
+#: PX4 leaves OFFBOARD after 1 s (COM_OF_LOSS_T) without a setpoint: 0.5 s of wall time here,
 #: more than a loaded machine's pauses
-PX4_SPEEDUP = 5
+PX4_SPEEDUP = 2
 
 
 @pytest.fixture

@@ -116,22 +116,25 @@ class Airborne:
                 client.peer,
                 state,
             )
-        self._wait_altitude(client, ground)
+        self._wait_altitude(client)
         self._start_guided(client)
 
-    def _wait_altitude(self, client: VehicleClient, ground: float) -> None:
+    def _wait_altitude(self, client: VehicleClient) -> None:
         target = self.altitude - max(0.1, 0.1 * self.altitude)
 
         def high() -> bool:
-            lp = client.local_position()
-            up = ground - lp.z  # above the ground estimate
+            # above the ground, as the downward rangefinder sees it if there is one: PX4's
+            # height estimate can move by half a metre in its first minutes
+            self._follow_ground(client)
+            up = self.anchor.ground_down - client.local_position().z
             return up >= target and client.landed_state in (0, IN_AIR, TAKEOFF)
 
         if not client.wait(high, self.altitude / 0.3 + 10.0, vehicle_time=True):
             lp = client.local_position()
             raise VehicleError(
                 f"{client.peer} did not climb to {self.altitude:g} m after take-off "
-                f"({client.describe_state()}, {ground - lp.z:.2f} m above the ground estimate, "
+                f"({client.describe_state()}, {self.anchor.ground_down - lp.z:.2f} m above the "
+                "ground estimate, "
                 f"local down {lp.z:.2f} m)"
             )
 

@@ -11,19 +11,24 @@ few minutes later, so an altitude of 1 m above the origin was 0.2-0.4 m above th
 With a downward rangefinder, the datum follows the ground it sees: between moves, when the
 vehicle is level and the reading valid and fresh, the ground is the position estimate plus the
 tilt-corrected range less the reading the rangefinder gave standing on the ground before the
-take-off; the datum moves to it when the two differ by more than :data:`GROUND_TOLERANCE`.
+take-off; the datum moves to the median of the last :data:`GROUND_SAMPLES` such grounds when the
+two differ by more than :data:`GROUND_TOLERANCE`, in flight by at most :data:`GROUND_STEP` a
+move (one reading's ground is as noisy as the height estimate: +-0.1 m on PX4 SIH, whose
+estimate drifted 1.5 m in a quarter of an hour).
 """
 
 from __future__ import annotations
 
 import logging
 import math
+import statistics
+from collections import deque
 from dataclasses import replace
 
 from mfrl.mavlink.client import VehicleClient
 from mfrl.mavlink.frames import DOWN_ROTATION
 
-__all__ = ["GROUND_TOLERANCE", "MAX_TILT", "GroundDatum"]
+__all__ = ["GROUND_SAMPLES", "GROUND_TOLERANCE", "MAX_TILT", "GroundDatum"]
 
 log = logging.getLogger("mfrl.mavlink")
 
@@ -31,6 +36,11 @@ log = logging.getLogger("mfrl.mavlink")
 GROUND_TOLERANCE = 0.1
 #: ... read only while the vehicle is tilted less than this, rad.
 MAX_TILT = math.radians(10.0)
+#: The datum follows the median of this many grounds seen, one per reading ...
+GROUND_SAMPLES = 5
+#: ... in flight by at most this much per move, m (the setpoint already streamed, at the old
+#: datum, must stay inside the fence's altitudes counted from the new one).
+GROUND_STEP = 0.15
 
 
 class GroundDatum:
@@ -43,6 +53,11 @@ class GroundDatum:
         home = client.messages.get("HOME_POSITION")
         return float(home.z) if home is not None else self.anchor.ground_down
 
+    _grounds: deque[tuple[float, float]]  # (reading time, ground seen): the last few
+
+    def _init_ground(self) -> None:
+        self._grounds = deque(maxlen=GROUND_SAMPLES)
+
     def _set_ground(self, client: VehicleClient, ground: float) -> None:
         self.anchor = replace(self.anchor, ground_down=float(ground))
         with client.lock:
@@ -51,6 +66,7 @@ class GroundDatum:
 
     def _ground_reading(self, client: VehicleClient) -> None:
         """Note what the downward rangefinder reads standing on the ground (before take-off)."""
+        self._grounds.clear()
         r = client.ranges.get(DOWN_ROTATION)
         valid = r is not None and r.distance < r.max_distance - 0.01
         client.ground_range = r.distance if valid else None  # type: ignore[union-attr]
@@ -69,9 +85,20 @@ class GroundDatum:
             return
         if abs(att.roll) > MAX_TILT or abs(att.pitch) > MAX_TILT:
             return
-        ground = lp.z + r.distance * math.cos(att.roll) * math.cos(att.pitch) - mount
-        if abs(ground - self.anchor.ground_down) > GROUND_TOLERANCE:
-            log.warning(
+        seen = self._grounds
+        if seen and seen[-1][0] == r.time:
+            return  # that reading is counted
+        seen.append((r.time, lp.z + r.distance * math.cos(att.roll) * math.cos(att.pitch) - mount))
+        ground = statistics.median(g for _, g in seen)
+        change = ground - self.anchor.ground_down
+        if abs(change) > GROUND_TOLERANCE:
+            if client.streaming:  # a step at a time: the setpoint in flight stays in the fence
+                ground = self.anchor.ground_down + math.copysign(
+                    min(abs(change), GROUND_STEP), change
+                )
+            first = client.note_once("the ground moved")
+            log.log(
+                logging.WARNING if first else logging.INFO,
                 "%s: the downward rangefinder puts the ground at local down %.2f m, not %.2f m "
                 "(the height estimate drifted): flying %g m above it",
                 client.peer,

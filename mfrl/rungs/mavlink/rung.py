@@ -43,6 +43,9 @@ ARRIVAL_FRACTION = 0.1
 ARRIVAL_SPEED = 0.25
 #: ... but never more than this fraction of a cell (the move must end in its target cell).
 ARRIVAL_MAX_FRACTION = 0.45
+#: A move has arrived at its height within this (m, or the arrival distance if larger): a grid
+#: move needs its cell, not an exact height (PX4 SIH's height swung +-0.2 m holding).
+HEIGHT_TOLERANCE = 0.3
 #: A step starts with a flight to the cell centre when farther from it than this fraction.
 SETTLE_FRACTION = 0.25
 
@@ -101,6 +104,7 @@ class MavlinkRung(Airborne, GroundDatum, SafetyLayer, Routes, DryRun, Rung):
         self._override = False  # someone else took the vehicle out of guided flight
         self._step_mark: tuple[float, int] | None = None  # vehicle time, retries at step start
         self._seen_blocked: set[tuple[int, int]] = set()  # cells the rangefinders saw blocked
+        self._init_ground()
         self.client: VehicleClient | None = None
         self.client = self._connect()
 
@@ -234,7 +238,8 @@ class MavlinkRung(Airborne, GroundDatum, SafetyLayer, Routes, DryRun, Rung):
                 tripped = True
                 return True
             lp = client.local_position()
-            close = math.dist((lp.x, lp.y, lp.z), ned) < tol
+            close = math.hypot(lp.x - ned[0], lp.y - ned[1]) < tol
+            close = close and abs(lp.z - ned[2]) < max(tol, HEIGHT_TOLERANCE)
             slow = math.sqrt(lp.vx**2 + lp.vy**2 + lp.vz**2) < slowest
             return close and slow and carrot.done(client.clock.now())
 

@@ -8,13 +8,13 @@ air uses it too; else ``HOME_POSITION``). An estimator's origin need not lie on 
 its height estimate drifts: PX4 SIH stood 0.6 m above its origin after boot and 0.2 m more a
 few minutes later, so an altitude of 1 m above the origin was 0.2-0.4 m above the floor.
 
-With a downward rangefinder, the datum follows the ground it sees: between moves, when the
-vehicle is level and the reading valid and fresh, the ground is the position estimate plus the
-tilt-corrected range less the reading the rangefinder gave standing on the ground before the
-take-off; the datum moves to the median of the last :data:`GROUND_SAMPLES` such grounds when the
-two differ by more than :data:`GROUND_TOLERANCE`, in flight by at most :data:`GROUND_STEP` a
-move (one reading's ground is as noisy as the height estimate: +-0.1 m on PX4 SIH, whose
-estimate drifted 1.5 m in a quarter of an hour).
+With a downward rangefinder, the datum follows the ground it sees. At every reading during the
+moves, when the vehicle is level and the reading valid and fresh, the ground is the position
+estimate plus the tilt-corrected range less the reading the rangefinder gave standing on the
+ground before the take-off. Between moves the datum moves to the median of those of the last
+:data:`GROUND_WINDOW` seconds when the two differ by more than :data:`GROUND_TOLERANCE`, in
+flight by at most :data:`GROUND_STEP` a move (one reading's ground is as noisy as the height
+estimate: +-0.1 m on PX4 SIH, whose estimate drifted 1.5 m in a quarter of an hour).
 """
 
 from __future__ import annotations
@@ -28,16 +28,21 @@ from dataclasses import replace
 from mfrl.mavlink.client import VehicleClient
 from mfrl.mavlink.frames import DOWN_ROTATION
 
-__all__ = ["GROUND_SAMPLES", "GROUND_TOLERANCE", "MAX_TILT", "GroundDatum"]
+__all__ = ["GROUND_SAMPLES", "GROUND_STEP", "GROUND_TOLERANCE", "GROUND_WINDOW", "GroundDatum"]
 
 log = logging.getLogger("mfrl.mavlink")
 
 #: The datum moves to the ground the downward rangefinder sees when farther than this, m.
 GROUND_TOLERANCE = 0.1
-#: ... read only while the vehicle is tilted less than this, rad.
+#: ... read only while the vehicle is tilted less than this, rad, climbs or sinks slower than
+#: this, m/s, and its position estimate was sent within this of the reading, s.
 MAX_TILT = math.radians(10.0)
-#: The datum follows the median of this many grounds seen, one per reading ...
-GROUND_SAMPLES = 5
+MAX_CLIMB = 0.3
+PAIR_WITHIN = 0.15
+#: The datum follows the median of the grounds seen in the last GROUND_WINDOW vehicle seconds
+#: (one per reading, at most GROUND_SAMPLES) ...
+GROUND_WINDOW = 2.0
+GROUND_SAMPLES = 40
 #: ... in flight by at most this much per move, m (the setpoint already streamed, at the old
 #: datum, must stay inside the fence's altitudes counted from the new one).
 GROUND_STEP = 0.15
@@ -71,8 +76,8 @@ class GroundDatum:
         valid = r is not None and r.distance < r.max_distance - 0.01
         client.ground_range = r.distance if valid else None  # type: ignore[union-attr]
 
-    def _follow_ground(self, client: VehicleClient) -> None:
-        """Move the datum to the ground the downward rangefinder sees (see the module)."""
+    def _sample_ground(self, client: VehicleClient) -> None:
+        """Count the ground the latest downward reading sees (level, valid, fresh, new)."""
         mount, r, lp = (
             client.ground_range,
             client.ranges.get(DOWN_ROTATION),
@@ -83,13 +88,22 @@ class GroundDatum:
         att = client.attitude_at(r.time)
         if att is None or r.time < client.clock.now() - 1.0:
             return
-        if abs(att.roll) > MAX_TILT or abs(att.pitch) > MAX_TILT:
+        if abs(att.roll) > MAX_TILT or abs(att.pitch) > MAX_TILT or abs(lp.vz) > MAX_CLIMB:
             return
+        if abs(lp.time_boot_ms / 1000.0 - r.time) > PAIR_WITHIN:
+            return  # the position of another moment (a lossy link drops either)
         seen = self._grounds
-        if seen and seen[-1][0] == r.time:
+        if seen and seen[-1][0] >= r.time:
             return  # that reading is counted
         seen.append((r.time, lp.z + r.distance * math.cos(att.roll) * math.cos(att.pitch) - mount))
-        ground = statistics.median(g for _, g in seen)
+
+    def _follow_ground(self, client: VehicleClient) -> None:
+        """Move the datum to the ground the downward rangefinder sees (see the module)."""
+        self._sample_ground(client)
+        recent = [g for t, g in self._grounds if t >= client.clock.now() - GROUND_WINDOW]
+        if not recent:
+            return
+        ground = statistics.median(recent)
         change = ground - self.anchor.ground_down
         if abs(change) > GROUND_TOLERANCE:
             if client.streaming:  # a step at a time: the setpoint in flight stays in the fence

@@ -237,6 +237,7 @@ class MavlinkRung(Airborne, GroundDatum, SafetyLayer, Routes, DryRun, Rung):
             if guard is not None and guard():
                 tripped = True
                 return True
+            self._sample_ground(client)
             lp = client.local_position()
             close = math.hypot(lp.x - ned[0], lp.y - ned[1]) < tol
             close = close and abs(lp.z - ned[2]) < max(tol, HEIGHT_TOLERANCE)

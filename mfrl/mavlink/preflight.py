@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 from mfrl.mavlink.autopilots import ARDUPILOT, PX4
 from mfrl.mavlink.client import ON_GROUND, VehicleClient
+from mfrl.mavlink.failsafes import param_name
 from mfrl.mavlink.frames import beam_of_rotation
 from mfrl.mavlink.protocol import enum_name, mavlink
 from mfrl.mavlink.settings import FlightSettings
@@ -180,7 +181,8 @@ def _ardupilot_params(client: VehicleClient, s: FlightSettings) -> list[Check]:
             f"FENCE_ENABLE = {enable:g}", s, {"FENCE_RADIUS": radius, "FENCE_ALT_MAX": alt_max}
         )
     speed = _speed_check("WPNAV_SPEED", get("WPNAV_SPEED"), "cm/s", 0.01, s)
-    fs, mygcs, fs_t = get("FS_GCS_ENABLE"), get("SYSID_MYGCS"), get("FS_GCS_TIMEOUT")
+    gcs_name = param_name(client, "SYSID_MYGCS")  # MAV_GCS_SYSID from ArduPilot 4.7
+    fs, mygcs, fs_t = get("FS_GCS_ENABLE"), get(gcs_name), get("FS_GCS_TIMEOUT")
     if fs is None:
         failsafe = Check("link-loss failsafe", WARN, "FS_GCS_ENABLE not reported")
     elif not fs:
@@ -194,14 +196,14 @@ def _ardupilot_params(client: VehicleClient, s: FlightSettings) -> list[Check]:
         failsafe = Check(
             "link-loss failsafe",
             WARN,
-            f"FS_GCS_ENABLE = {fs:g}, SYSID_MYGCS not reported: cannot tell whether the GCS "
+            f"FS_GCS_ENABLE = {fs:g}, {gcs_name} not reported: cannot tell whether the GCS "
             f"failsafe counts our heartbeats (system {s.gcs_system_id})",
         )
     elif int(mygcs) != s.gcs_system_id:
         failsafe = Check(
             "link-loss failsafe",
             WARN,
-            f"SYSID_MYGCS = {mygcs:g} but we are system {s.gcs_system_id}: the GCS failsafe "
+            f"{gcs_name} = {mygcs:g} but we are system {s.gcs_system_id}: the GCS failsafe "
             "does not count our heartbeats",
         )
     else:

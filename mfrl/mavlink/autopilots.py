@@ -44,7 +44,6 @@ class Autopilot:
     takeoff_amsl: bool  # NAV_TAKEOFF param7 is above mean sea level (PX4), not relative
     guided_needs_stream: bool  # PX4 OFFBOARD: setpoints must stream before and during
     arm_in_guided: bool  # ArduPilot: GUIDED before arming (its NAV_TAKEOFF needs it)
-    stays_guided_landed: bool  # PX4: still OFFBOARD once landed, and cannot arm in it
     param_encoding: str  # how it packs integer parameters unless it announces otherwise
     estimator_message: str  # its estimator report (flags: ESTIMATOR_STATUS_FLAGS bits)
     #: the position estimate is only valid once the estimator report says so (ArduPilot)
@@ -129,7 +128,6 @@ ARDUPILOT = Autopilot(
     takeoff_amsl=False,
     guided_needs_stream=False,
     arm_in_guided=True,
-    stays_guided_landed=False,
     param_encoding=C_CAST,
     estimator_message="EKF_STATUS_REPORT",
     needs_estimator_report=True,
@@ -156,7 +154,6 @@ PX4 = Px4Autopilot(
     takeoff_amsl=True,
     guided_needs_stream=True,
     arm_in_guided=False,
-    stays_guided_landed=True,
     param_encoding=BYTEWISE,
     estimator_message="ESTIMATOR_STATUS",
     needs_estimator_report=False,

@@ -80,6 +80,20 @@ class Offboard:
             self._carrot = c
             return c
 
+    def shift_down(self, delta: float, anchor: Any = None) -> None:
+        """Move the streamed setpoint's target ``delta`` m down (NED), from where the setpoint
+        is now, at the carrot's speed; with ``anchor``, the gate counts altitudes from it from
+        now on (one step, under the lock: no setpoint is checked against the other datum)."""
+        with self._cond:
+            if anchor is not None and self.gate is not None:
+                self.gate.anchor = anchor
+            c = self._carrot
+            if not self._streaming or c is None:
+                return
+            t = self.clock.now()
+            n, e, d = c.end
+            self._carrot = Carrot(c.at(t), (n, e, d + delta), c.speed, t)
+
     def _send_setpoint(self) -> None:
         """One setpoint of the stream, through the gate (the only place setpoints are sent)."""
         carrot, gate = self._carrot, self.gate

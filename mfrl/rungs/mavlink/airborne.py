@@ -66,8 +66,9 @@ class Airborne:
                 f"{self.fence}; carry it to the take-off point"
             )
         if not client.armed:
-            if ap.stays_guided_landed and client.in_mode("guided"):
-                # PX4 stays in OFFBOARD after a landing, where it cannot arm without a stream
+            if not ap.arm_in_guided and not client.in_mode("hold"):
+                # PX4 arms in HOLD: it is back in OFFBOARD after a landing, where it cannot arm
+                # without a stream, and cannot arm in LAND or RTL either
                 client.set_mode("hold")
             wait_ready(client, self.settings.ready_timeout, self._echo)
         ground = client.local_position().z  # the ground estimate (NED down) before take-off

@@ -64,10 +64,10 @@ class GroundDatum:
         self._grounds = deque(maxlen=GROUND_SAMPLES)
 
     def _set_ground(self, client: VehicleClient, ground: float) -> None:
+        """The new datum; a setpoint streamed moves with it (so it stays at the altitude)."""
+        delta = float(ground) - self.anchor.ground_down
         self.anchor = replace(self.anchor, ground_down=float(ground))
-        with client.lock:
-            if client.gate is not None:
-                client.gate.anchor = self.anchor
+        client.shift_down(delta, self.anchor)
 
     def _ground_reading(self, client: VehicleClient) -> None:
         """Note what the downward rangefinder reads standing on the ground (before take-off)."""

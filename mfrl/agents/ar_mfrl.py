@@ -37,6 +37,9 @@ greedy route from the start has been flown, pair by pair, in the top rung. It al
 ``converged = false`` and ``stop_reason``, when an episode in any rung takes one pair more than
 ``repeat_limit`` times (a loop its model does not explain) or no top-rung goal came in ``stall``
 samples.
+
+Over 400 lines on purpose: one learner's model views, trust bookkeeping, empirical planner and
+switching rules share its per-rung state.
 """
 
 from __future__ import annotations

@@ -1,4 +1,8 @@
-"""Exact GP regression whose Cholesky factor is extended in place, one sample at a time."""
+"""Exact GP regression whose Cholesky factor is extended in place, one sample at a time.
+
+Over 400 lines on purpose: one class whose packed Cholesky buffers are shared by extension,
+refactorisation, the likelihood fit and prediction; split, they would have to be public.
+"""
 
 from __future__ import annotations
 

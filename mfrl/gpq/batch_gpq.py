@@ -26,6 +26,9 @@ is one GP over ``(readings, turn)`` with ``turn`` = +1 (left), -1 (right), 0 (ke
 length scale of its own; ``model="per_action"`` is one GP per action over the readings, each on
 its action's samples. Each GP is zero-mean around ``prior(s, a) + offset``, ``offset`` the mean
 residual target (a constant mean), ``prior`` the Q-function of a lower rung (GPQ-MFRL) or 0.
+
+Over 400 lines on purpose: the algorithm stays in one module with its phases numbered as the
+thesis's listing, so that it can be read beside it.
 """
 
 from __future__ import annotations

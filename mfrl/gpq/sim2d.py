@@ -16,6 +16,9 @@ Worlds come from :func:`random_world` (obstacle counts, sizes and speeds from
 :class:`~mfrl.gpq.config.WorldConfig`, positions from the seed) or :func:`world_from_scene` (the
 obstacles of a scene file at one level: boxes by their footprint rectangle, cylinders, spheres,
 capsules and ellipsoids by their footprint's circumscribed circle).
+
+Over 400 lines on purpose: one small simulator (dynamics, beams, obstacles, episodes) whose parts
+share one state; each part alone is short.
 """
 
 from __future__ import annotations

@@ -12,6 +12,9 @@ Modes: position (``set_position``, horizontal speed limited to ``max_speed_xy``)
 (``set_velocity``), attitude (``set_attitude``) and body rates (``set_rates``); the last two are for
 testing the inner loops. The arithmetic is plain Python on floats: for a four-motor vehicle this
 is several times faster than numpy on tiny arrays.
+
+Over 400 lines on purpose: the cascade's loops (position, velocity, attitude, rate, mixer) share
+gains and limits and are tuned together.
 """
 
 from __future__ import annotations

@@ -19,6 +19,9 @@ at the start of the last physics step, exactly what its own sensor stage would g
 :meth:`Quadrotor.ranges` describes the state one physics step (``dt``) before the current one.
 The wrapper owns the model: it sets the sensor disable flag and switches the motor time constants
 in ``model.actuator_dynprm``; give each :class:`Quadrotor` its own ``MjModel``.
+
+Over 400 lines on purpose: one vehicle model whose MJCF, motors, drag, ground effect and
+rangefinders read and write the same MuJoCo state.
 """
 
 from __future__ import annotations

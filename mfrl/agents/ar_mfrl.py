@@ -37,6 +37,9 @@ greedy route from the start has been flown, pair by pair, in the top rung. It al
 ``converged = false`` and ``stop_reason``, when an episode in any rung takes one pair more than
 ``repeat_limit`` times (a loop its model does not explain) or no top-rung goal came in ``stall``
 samples.
+
+Over 400 lines on purpose: one learner's model views, trust bookkeeping, empirical planner and
+switching rules share its per-rung state.
 """
 
 from __future__ import annotations
@@ -61,7 +64,10 @@ Z_SURPRISE = 4.0
 Z_CONTRADICTION = 3.0
 #: Cell offsets a move is counted by (dx, dy in -2..2), and each action's commanded offset.
 OFFSETS = np.array([(dx, dy) for dx in range(-2, 3) for dy in range(-2, 3)])
+STAY = int(np.flatnonzero((OFFSETS == 0).all(axis=1))[0])
 COMMANDED = np.array([int(np.flatnonzero((m == OFFSETS).all(axis=1))[0]) for m in MOVES])
+#: ``known_samples = "auto"`` on a rung whose position noise is at least a quarter of a cell.
+NOISY_SAMPLES = 3
 #: Default ``stall``: this many top-rung samples per top-rung cell without a goal (at least 200).
 STALL_PER_CELL = 4
 
@@ -101,6 +107,8 @@ class ARMFRL(Agent):
         #: trusted[i]: (S, A) pairs where rung i takes the rung below's knowledge
         self.trusted = [np.ones((r.grid.n_cells, A), dtype=bool) for r in ladder]
         self.contradictions = [0] * n
+        #: pairs whose trust was revoked because even the optimistic plan saw no way to the goal
+        self.revoked = [0] * n
         #: samples of each pair, per rung
         self.counts = [np.zeros((r.grid.n_cells, A), dtype=np.int64) for r in ladder]
         self.top_count = self.counts[-1]
@@ -109,6 +117,13 @@ class ARMFRL(Agent):
         #: below[d]: the cell of rung d - 1 holding each cell of rung d
         self.below = [None] + [cell_map(ladder[d].grid, ladder[d - 1].grid) for d in range(1, n)]
         self._known_cache: list[np.ndarray | None] = [None] * n
+        #: samples of a pair in a rung before it can be known there
+        self.known_samples = [
+            a.known_samples
+            if a.known_samples != "auto"
+            else (NOISY_SAMPLES if rc.noise >= 0.25 * rc.cell_size else 1)
+            for rc in rung_cfgs
+        ]
         self.plans: list[Plan | None] = [None] * n
         #: per rung: (variance, velocity, noise) and the optimistic MDP, until rung <= d learns
         self._model_cache: list[tuple[np.ndarray, np.ndarray, float] | None] = [None] * n
@@ -154,7 +169,7 @@ class ARMFRL(Agent):
         if self._known_cache[d] is None:
             kv = self.cfg.agent.known_var
             own = self.own_views[d]
-            m = self.cfg.agent.known_samples
+            m = self.known_samples[d]
             if own is None:
                 self._known_cache[d] = (self.counts[d] >= m) & (self.variance(d) < kv)
             else:
@@ -183,16 +198,19 @@ class ARMFRL(Agent):
     def _tabular(self, d: int, *, optimistic: bool) -> TabularModel:
         """Rung ``d``'s MDP. A known pair moves by the cell offsets its samples moved by, in
         proportion (R-max's empirical model; a GP's mean smooths a one-cell gap between walls
-        shut); an unknown pair, when ``optimistic``, by its commanded move, else by its samples'
-        offsets where it has any and its commanded move where not."""
+        shut); an unknown pair by its commanded move when ``optimistic``, else pessimistically
+        as a blocked move (the vehicle stays, with the collision reward)."""
         rung = self.ladder[d]
         grid = rung.grid
         hits = self.observed(d).astype(float)
         total = hits.sum(axis=-1)
-        commanded = np.zeros_like(hits)
-        commanded[:, np.arange(hits.shape[1]), COMMANDED] = 1.0
-        use = (self.known(d) & (total > 0)) if optimistic else total > 0
-        prob = np.where(use[..., None], hits / np.maximum(total, 1)[..., None], commanded)
+        unknown = np.zeros_like(hits)
+        if optimistic:
+            unknown[:, np.arange(hits.shape[1]), COMMANDED] = 1.0
+        else:
+            unknown[..., STAY] = 1.0
+        use = self.known(d) & (total > 0)
+        prob = np.where(use[..., None], hits / np.maximum(total, 1)[..., None], unknown)
         S, A, K = prob.shape
         nx, ny = grid.shape
         ix, iy = np.unravel_index(np.arange(S), grid.shape)
@@ -269,6 +287,8 @@ class ARMFRL(Agent):
                 self.switch(d + 1, "up")
                 d = self.d
         cell = self._cell(d, self.position)
+        if d > 0 and self._hopeless(d, cell):
+            self._revoke_blocked_trust(d)
         action = int(self.plan(d).policy[cell])
         var = self.variance(d)
         if d > 0 and not self.known(d)[cell, action] and self.trusted[d][cell, action]:
@@ -329,6 +349,26 @@ class ARMFRL(Agent):
         self.trusted[d][near] = False
         self._stale(d)
 
+    def _hopeless(self, d: int, cell: int) -> bool:
+        """Even the optimistic plan of rung ``d`` sees no way from ``cell`` to the goal (its value
+        is that of wandering for ever). Every scene's goal is reachable on every level, so a pair
+        the model holds blocked is free."""
+        a = self.cfg.agent
+        never = self.ladder[d].scene.rewards.step / (1.0 - a.gamma)
+        return bool(self.plan(d).V[cell] <= never + a.vi_tol / (1.0 - a.gamma))
+
+    def _revoke_blocked_trust(self, d: int) -> None:
+        """Stop trusting the rung below wherever it says a move is blocked and rung ``d`` has not
+        tried it: those pairs are unknown again, so planned optimistically, so tried here."""
+        lower = self.observed(d - 1)[self.below[d]]
+        blocked = (lower.argmax(axis=-1) == STAY) & (lower.sum(axis=-1) > 0)
+        revoke = blocked & (self.counts[d] == 0) & self.trusted[d]
+        if not revoke.any():
+            return
+        self.trusted[d][revoke] = False
+        self.revoked[d] += int(revoke.sum())
+        self._stale(d)
+
     def _stop(self, reason: str) -> None:
         self.stop_reason = reason
         self.stopped = True
@@ -359,7 +399,8 @@ class ARMFRL(Agent):
         return self.plan(self.top, fresh=True).policy
 
     def exploitation(self) -> tuple[np.ndarray, float | None]:
-        """The top rung's plan on the model's mean (no optimism); cached plans left alone."""
+        """The top rung planned on what is known, without the optimism: known pairs as their samples
+        moved, unknown ones pessimistically (blocked); cached plans are left alone."""
         a, rung = self.cfg.agent, self.ladder.top
         plan = value_iteration(
             self._tabular(self.top, optimistic=False),
@@ -381,6 +422,7 @@ class ARMFRL(Agent):
             "stop_reason": self.stop_reason or "budget: max_samples reached",
             "contradictions_per_rung": list(self.contradictions),
             "distrusted_pairs_per_rung": [int((~t).sum()) for t in self.trusted],
+            "revoked_pairs_per_rung": list(self.revoked),
             "gp_points_per_rung": [self.mf.n(i) for i in range(len(self.ladder))],
             "rho_per_rung": [None] + [self.mf.rho(i) for i in range(1, len(self.ladder))],
             "gp": self.mf.summary(),

@@ -116,7 +116,7 @@ RANGES: dict[str, Range] = {
     "agent.explore": _NONNEG,
     "agent.m_known": _SAMPLES,
     "agent.known_var": Range(0, BIG, low_open=True),
-    "agent.known_samples": Range(1, MAX_SAMPLES, integer=True),
+    "agent.known_samples": Range(1, MAX_SAMPLES, integer=True, auto=True),
     "agent.trust_var": Range(0, BIG, low_open=True),
     "agent.contradiction": _NONNEG,
     "agent.distrust_radius": Range(0, MAX_SAMPLES, integer=True),

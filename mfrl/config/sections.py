@@ -89,7 +89,7 @@ class AgentConfig:
     # variance (trust in the rung below); a contradiction, in moves; the distrusted
     # neighbourhood's radius in cells; the loop and stall stops (stall 0: 4 per top-rung cell).
     known_var: float = 0.05
-    known_samples: int = 3
+    known_samples: int | Literal["auto"] = "auto"  # auto: 3 on a rung with noise >= cell / 4
     trust_var: float = 0.01
     contradiction: float = 0.5
     distrust_radius: int = 1

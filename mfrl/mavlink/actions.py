@@ -38,6 +38,7 @@ class Actions:
         #: local NED down of the ground the last take-off started from, and what the downward
         #: rangefinder read there (None: unknown)
         self.takeoff_ground: float | None = None
+        self.ground_down: float | None = None  # the ground the stream flies above, as now known
         self.ground_range: float | None = None
 
     def _need_autopilot(self) -> Autopilot:

@@ -38,6 +38,7 @@ class Airborne:
 
     def _ensure_flying(self, client: VehicleClient) -> None:
         if client.streaming:  # we fly it: still in our guided flight, or someone took it
+            self._adopt_ground(client)
             if not (client.armed and client.in_mode("guided")):
                 self._let_go(client, "between moves")
             return
@@ -72,6 +73,7 @@ class Airborne:
                 client.set_mode("hold")
             wait_ready(client, self.settings.ready_timeout, self._echo)
         ground = client.local_position().z  # the ground estimate (NED down) before take-off
+        client.ground_down = None  # a new take-off: the ground is where it stands
         self._set_ground(client, ground)
         self._ground_reading(client)
         if ap.arm_in_guided:

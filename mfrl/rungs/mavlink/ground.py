@@ -52,7 +52,10 @@ class GroundDatum:
     """Where the ground is, in the vehicle's local NED."""
 
     def _known_ground(self, client: VehicleClient) -> float:
-        """The ground's local down: the client's take-off ground, else HOME_POSITION's."""
+        """The ground's local down: the client's (the last one flown above, or the take-off
+        ground), else HOME_POSITION's."""
+        if client.ground_down is not None:
+            return client.ground_down
         if client.takeoff_ground is not None:
             return client.takeoff_ground
         home = client.messages.get("HOME_POSITION")
@@ -67,7 +70,15 @@ class GroundDatum:
         """The new datum; a setpoint streamed moves with it (so it stays at the altitude)."""
         delta = float(ground) - self.anchor.ground_down
         self.anchor = replace(self.anchor, ground_down=float(ground))
+        client.ground_down = float(ground)
         client.shift_down(delta, self.anchor)
+
+    def _adopt_ground(self, client: VehicleClient) -> None:
+        """Fly above the ground the stream flies above (another rung of this link, the
+        learning rung for the evaluation one, may have moved it)."""
+        g = client.ground_down
+        if g is not None and g != self.anchor.ground_down:
+            self.anchor = replace(self.anchor, ground_down=g)
 
     def _ground_reading(self, client: VehicleClient) -> None:
         """Note what the downward rangefinder reads standing on the ground (before take-off)."""

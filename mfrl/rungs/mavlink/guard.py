@@ -51,7 +51,7 @@ class SafetyLayer:
             return None
         ux, uy = (float(v) for v in ACTIONS[action])
         tx, ty = float(target[0]), float(target[1])
-        anchor, safety, band = self.anchor, self.safety_distance, self.scene.band
+        safety, band = self.safety_distance, self.scene.band
         corridor = CORRIDOR * self.grid.cell_size
         since = client.clock.now()
 
@@ -59,6 +59,7 @@ class SafetyLayer:
             att, lp = client.messages.get("ATTITUDE"), client.local_position()
             if att is None or lp is None:
                 return False
+            anchor = self.anchor  # its ground may move between moves
             yaw = anchor.yaw_to_scene(att.yaw)
             beam = beam_toward(action, yaw)
             r = client.ranges.get(rotation_of(beam))
@@ -76,8 +77,9 @@ class SafetyLayer:
             att = client.attitude_at(r.time)  # the attitude when the beam was read
             dx, dy, dz = beam_world_direction(beam, att.roll, att.pitch, yaw)
             px, py, _ = anchor.to_scene(lp.x, lp.y, lp.z)
+            height = anchor.ground_down - lp.z  # above the ground (floor returns)
             seen = obstacle_ahead(
-                r.distance, (dx, dy, dz), -lp.z, (px, py), (tx, ty), (ux, uy), safety, band
+                r.distance, (dx, dy, dz), height, (px, py), (tx, ty), (ux, uy), safety, band
             )
             if not seen or abs(r.distance * (dx * uy - dy * ux)) > corridor:
                 return False  # far enough, or beside the path (a beam off the move's axis)

@@ -61,7 +61,7 @@ def rollout(
             route.append((float(pos[0]), float(pos[1])))
         total, discounted = 0.0, 0.0
         for t in range(max_steps):
-            tr = rung.step(int(policy[pgrid.cells_of(pos)[0]]))
+            tr = rung.step(int(policy[pgrid.flat_index(pgrid.cell_of(pos))]))
             timeouts += bool(tr.info.get("timeout"))
             total += tr.reward
             discounted += gamma**t * tr.reward

@@ -61,7 +61,8 @@ class Rung(ABC):
 
     def at_goal(self, xy) -> bool:
         """Whether position ``xy`` lies in the goal cell of this rung's grid."""
-        return int(self.grid.cells_of(np.asarray(xy, dtype=float))[0]) == self.goal_cell
+        grid = self.grid
+        return grid.cell_of(xy) == grid.cell_of(self.scene.goal)
 
     def transition(
         self,

@@ -88,9 +88,9 @@ class OccupancyGrid:
     def cell_of(self, xy) -> tuple[int, int]:
         """The cell containing point ``xy`` (clipped to the grid)."""
         nx, ny = self.shape
-        ix = int(np.clip(math.floor((xy[0] - self.origin[0]) / self.cell_size), 0, nx - 1))
-        iy = int(np.clip(math.floor((xy[1] - self.origin[1]) / self.cell_size), 0, ny - 1))
-        return ix, iy
+        ix = math.floor((float(xy[0]) - self.origin[0]) / self.cell_size)
+        iy = math.floor((float(xy[1]) - self.origin[1]) / self.cell_size)
+        return min(max(ix, 0), nx - 1), min(max(iy, 0), ny - 1)
 
     def cells_of(self, xy: np.ndarray) -> np.ndarray:
         """Flat indices of the cells containing each row of ``xy`` (clipped to the grid)."""

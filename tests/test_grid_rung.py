@@ -70,3 +70,32 @@ def test_coarse_cells(scene, cell):
     tr = rung.step(0)
     np.testing.assert_allclose(tr.next_state, [-10, -10 + cell])
     assert rung.dt == cell  # auto Delta: one cell per second at 1 m/s
+
+
+def test_noise_never_carries_the_vehicle_through_a_wall(scene):
+    # level 1 of four_walls: wall C occupies (-7, y) for a run of y; from (-8, 3) a noisy move
+    # east or a slip north-east must not end beyond it without crossing it
+    rung = GridRung(scene, level=1, noise=0.8, seed=3)
+    grid = rung.grid
+    for _ in range(400):
+        rung.reset(position=np.array([-8.0, 3.0]))
+        tr = rung.step(2)
+        if not tr.info["blocked"]:
+            assert grid.segment_clear([-8.0, 3.0], tr.next_state)
+
+
+def test_segment_clear_matches_dense_sampling():
+    from mfrl.world.grid import OccupancyGrid
+
+    rng = np.random.default_rng(0)
+    grid = OccupancyGrid.empty((0.0, 0.0, 9.0, 9.0), 1.0)
+    grid.blocked[rng.random(grid.shape) < 0.3] = True
+    checked = 0
+    for _ in range(3000):
+        a, b = rng.uniform(0.01, 8.99, 2), rng.uniform(0.01, 8.99, 2)
+        t = np.linspace(0.0, 1.0, 2001)[:, None]
+        cells = {grid.cell_of(p) for p in a + t * (b - a)}
+        dense = all(grid.is_free(c) for c in cells)
+        assert grid.segment_clear(a, b) == dense
+        checked += dense
+    assert checked > 50  # both outcomes occur

@@ -32,11 +32,14 @@ covers that case.
 Switching: in rung ``d > 0`` the agent steps down when the chosen pair is unknown in ``d``, is
 trusted there, and is unknown in ``d - 1`` too (the rung below can teach it cheaply; the action is
 then taken there). In rung ``d < top`` it steps up once rung ``d``'s greedy route from where it is
-to the goal uses known pairs only. Learning ends at any top-rung goal once the
+to the goal uses known pairs only, or once rung ``d``'s optimistic plan sees no way to the goal
+from where it is (on a noisy lower rung, a long route between walls can be worth less than
+wandering: that rung has nothing more to teach there). Learning ends at any top-rung goal once the
 greedy route from the start has been flown, pair by pair, in the top rung. It also ends, with
 ``converged = false`` and ``stop_reason``, when an episode in any rung takes one pair more than
-``repeat_limit`` times (a loop its model does not explain) or no top-rung goal came in ``stall``
-samples.
+``repeat_limit`` times since its last sample of a pair not yet known (a loop its model does not
+explain: exploring a long dead end and coming back crosses the same cells, but learns on the
+way) or no top-rung goal came in ``stall`` samples.
 
 Over 400 lines on purpose: one learner's model views, trust bookkeeping, empirical planner and
 switching rules share its per-rung state.
@@ -283,7 +286,12 @@ class ARMFRL(Agent):
         if d < self.top:
             known = self.known(d)
             pairs = self.route(d, self._cell(d, self.position))
-            if pairs is not None and all(known[c, u] for c, u in pairs):
+            here = self._cell(d, self.position)
+            if (pairs is not None and all(known[c, u] for c, u in pairs)) or self._hopeless(
+                d, here
+            ):
+                # the route is known here, or this rung sees no way on (its own noise and
+                # collisions make every route worse than wandering): it has nothing to teach
                 self.switch(d + 1, "up")
                 d = self.d
         cell = self._cell(d, self.position)
@@ -309,6 +317,8 @@ class ARMFRL(Agent):
         if own is not None:
             own.add(state, s.action, nxt, rung.dt, self.speeds[d])
         cell = self._cell(d, state)
+        if self.counts[d][cell, s.action] < self.known_samples[d]:
+            self.episode_pairs.clear()  # the model learned: earlier repeats were not a loop
         self.counts[d][cell, s.action] += 1
         self.hits[d][cell, s.action, _offset(rung.grid, state, nxt)] += 1
         key = (cell, int(s.action))

@@ -2,8 +2,9 @@
 
 An action moves one cell N, S, E or W; Gaussian noise of ``noise`` metres is added to the
 displacement from the cell's centre and the result is snapped to the nearest cell centre. A move
-into an obstacle or out of the arena is blocked: the vehicle stays where it is and the reward is
-the scene's collision reward.
+into an obstacle or out of the arena, or one whose straight path from the cell's centre crosses
+an obstacle (noise that would carry it diagonally past a wall's corner or two cells through a
+wall), is blocked: the vehicle stays where it is and the reward is the scene's collision reward.
 
 :meth:`GridRung.reset` places the vehicle at the given point of a free cell (an episode's
 jittered start, ``start_jitter`` in docs/config.md), not at its centre: the first move's state is
@@ -69,10 +70,18 @@ class GridRung(Rung):
         move = ACTIONS[action] * self.grid.cell_size
         if self.noise > 0:
             move = move + self._rng.normal(0.0, self.noise, size=2)
-        target = self.grid.cell_of(centre + move)
-        # cell_of clips to the grid: a move that leaves the grid is blocked too.
-        leaves = not self._inside(centre + move)
-        if leaves or not self.grid.is_free(target):
+        end = centre + move
+        target = self.grid.cell_of(end)
+        # cell_of clips to the grid: a move that leaves the grid is blocked too. A move that
+        # ends beyond a neighbour (the noise carried it diagonally or two cells) is blocked
+        # where its path crosses an obstacle: noise never carries the vehicle through a wall.
+        leaves = not self._inside(end)
+        far = abs(target[0] - self._cell[0]) + abs(target[1] - self._cell[1]) > 1
+        if (
+            leaves
+            or not self.grid.is_free(target)
+            or (far and not self.grid.segment_clear(centre, end))
+        ):
             return self.transition(state, action, state, {"blocked": True}, blocked=True)
         self._cell = target
         self._offset = np.zeros(2)

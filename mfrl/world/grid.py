@@ -145,6 +145,37 @@ class OccupancyGrid:
         d = np.linalg.norm(self.centres()[free] - np.asarray(xy)[:2], axis=1)
         return self.unflat(int(free[int(np.argmin(d))]))
 
+    def segment_clear(self, a, b) -> bool:
+        """Whether the straight segment from point ``a`` to point ``b`` passes through free cells
+        only (the cells it crosses, found by walking the grid lines; through a cell corner,
+        both cells beside the corner count)."""
+        c, (ox, oy) = self.cell_size, self.origin
+        x0, y0 = (float(a[0]) - ox) / c, (float(a[1]) - oy) / c
+        x1, y1 = (float(b[0]) - ox) / c, (float(b[1]) - oy) / c
+        ix, iy, jx, jy = math.floor(x0), math.floor(y0), math.floor(x1), math.floor(y1)
+        dx, dy = x1 - x0, y1 - y0
+        sx, sy = (1 if dx > 0 else -1), (1 if dy > 0 else -1)
+        tdx = abs(1.0 / dx) if dx else math.inf
+        tdy = abs(1.0 / dy) if dy else math.inf
+        tx = ((ix + 1 - x0) if dx > 0 else (x0 - ix)) * tdx if dx else math.inf
+        ty = ((iy + 1 - y0) if dy > 0 else (y0 - iy)) * tdy if dy else math.inf
+        if not self.is_free((ix, iy)):
+            return False
+        for _ in range(abs(jx - ix) + abs(jy - iy)):
+            if (ix, iy) == (jx, jy):
+                break
+            if math.isclose(tx, ty):  # through a corner: both cells beside it
+                if not (self.is_free((ix + sx, iy)) and self.is_free((ix, iy + sy))):
+                    return False
+                ix, iy, tx, ty = ix + sx, iy + sy, tx + tdx, ty + tdy
+            elif tx < ty:
+                ix, tx = ix + sx, tx + tdx
+            else:
+                iy, ty = iy + sy, ty + tdy
+            if not self.is_free((ix, iy)):
+                return False
+        return True
+
     # --- paths -------------------------------------------------------------------------------
     def free_graph(self) -> sp.csr_matrix:
         """Adjacency of the free cells (flat indices; an edge joins free four-neighbours)."""

@@ -104,7 +104,8 @@ def per_world(data: dict, labels: list[str], worlds: list[str], single: str) -> 
         cells = []
         for label in labels:
             rows = list(data[label].get(w, {}).values())
-            cells.append(f"{sum(ok(r) for r in rows)}/{len(rows)}, {interval(data[label], [w], M2)}")
+            m2 = interval(data[label], [w], M2)
+            cells.append(f"{sum(ok(r) for r in rows)}/{len(rows)}, {m2}")
         cells += [str(paired(data[x], data[single], [w], M2)) for x in multi]
         print(f"| {w} | " + " | ".join(cells) + " |")
 

@@ -15,14 +15,14 @@ trap: many "free" samples beside a few "blocked" ones keep the variance low and 
 the same closed door).
 
 Exploration is optimism in the face of uncertainty, with the known-ness test of R-max: a pair is
-*known* in a rung when it has been sampled there (or, where the rung trusts the rung below, is
-known below) and its predictive variance is under ``known_var``; an unknown pair is planned as the
-move it commands succeeding (the best outcome a move can have). A GP's generalisation alone never
-makes a pair known: a one-cell gap between two walls looks blocked to a GP whose length scale is a
-cell, and only a sample there says otherwise. Guarantee, such as it is: one sample of a pair brings
-its variance below the noise variance (``gp.noise_var``, 0.01 by default, below ``known_var``), so
-each rung takes at most one optimistic sample per pair and then plans it with what it saw: at most
-``cells x actions`` exploring samples per rung before every route it plans is known (R-max's
+*known* in a rung when it has been sampled there ``known_samples`` times (R-max's ``m``), or
+where the rung trusts the rung below, is known below and its predictive variance is under
+``known_var``; an unknown pair is planned as the move it commands succeeding (the best outcome a
+move can have). A GP's generalisation alone never makes a pair known: a one-cell gap between two
+walls looks blocked to a GP whose length scale is a cell, and only a sample there says otherwise.
+Guarantee, such as it is: each rung takes at most ``known_samples`` optimistic samples per pair
+and then plans it with what it saw: at most ``known_samples x cells x actions`` exploring samples
+per rung before every route it plans is known (R-max's
 explore-or-exploit argument, for near-deterministic moves). Where the rung below is *optimistic*
 (it shows openings the rung above lacks: "shortcuts") the top rung's plan stays optimistic and the
 argument holds. Where it is pessimistic (walls only below) and nothing near contradicted it, the
@@ -165,19 +165,18 @@ class ARMFRL(Agent):
         return self._arrays(d)[0]
 
     def known(self, d: int) -> np.ndarray:
-        """Rung ``d``'s known pairs (S, A): sampled in ``d`` with the variance of ``d``'s own
-        samples under ``known_var``, or trusted, known below and with the model's variance under
-        ``known_var`` (the model's variance at a pair sampled only in ``d`` keeps the rung below's
-        part, which ``d``'s samples cannot shrink)."""
+        """Rung ``d``'s known pairs (S, A): sampled ``known_samples`` times in ``d`` (R-max's
+        count; the GP's variance at the cell's centre is not asked of a sampled pair: a jittered
+        start's samples lie off the centre, where the variance can stay above ``known_var``
+        however often the pair is tried), or trusted, known below and with the model's variance
+        under ``known_var``."""
         if self._known_cache[d] is None:
             kv = self.cfg.agent.known_var
             own = self.own_views[d]
-            m = self.known_samples[d]
+            sampled = self.counts[d] >= self.known_samples[d]
             if own is None:
-                self._known_cache[d] = (self.counts[d] >= m) & (self.variance(d) < kv)
+                self._known_cache[d] = sampled
             else:
-                own.sync()
-                sampled = (self.counts[d] >= m) & (own.variance() < kv)
                 below = self.trusted[d] & self.known(d - 1)[self.below[d]]
                 self._known_cache[d] = sampled | (below & (self.variance(d) < kv))
         return self._known_cache[d]  # type: ignore[return-value]

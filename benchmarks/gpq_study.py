@@ -3,6 +3,7 @@
     .venv/bin/python benchmarks/gpq_study.py --part main --seeds 10     # the headline numbers
     .venv/bin/python benchmarks/gpq_study.py --part model --seeds 10    # joint GP or one per action
     .venv/bin/python benchmarks/gpq_study.py --part qbins --seeds 10    # Q-learning, coarser table
+    .venv/bin/python benchmarks/gpq_study.py --part beams3 --seeds 10   # the thesis's 3 beams
     .venv/bin/python benchmarks/gpq_study.py --part main --report       # aggregate saved seeds
 
 Each seed's result is written to ``benchmarks/results/gpq_study/<part>/<variant>-seed<N>.json``
@@ -17,6 +18,10 @@ Parts (all with the default config of ``mfrl gpq`` unless named):
 * ``model``: 2-D training and MuJoCo transfer with ``gpq.model = "joint"`` (600 inducing
   points) and ``"per_action"`` (200 for each of the three GPs).
 * ``qbins``: the same with ``qlearning.bins = 4`` (a 4^5 = 1024-state table instead of 20^5).
+* ``beams3``: the thesis's 3 beams (``THESIS_BEAMS_DEG``) instead of 5, with Q-learning tables
+  of 20 levels (``bins20``: 20^3 = 8000 states) and 4 levels (``bins4``: 4^3 = 64 states); 2-D
+  training and MuJoCo transfer as in ``qbins``. GPQ does not depend on ``qlearning.bins``, so
+  both variants' GPQ runs of a seed are the same run.
 * ``topinit``: GPQ in the top rung alone (the GPQ-MFRL baseline) with a training phase of 100 or
   200 random actions instead of 400.
 * ``mfrlpsi``: GPQ-MFRL alone with ``(psi, Psi)`` = (0.5, 2.0) and (0.3, 1.0) instead of
@@ -43,6 +48,9 @@ from mfrl.gpq.config import GPQRunConfig  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
 SIMS = ("2d", "mujoco", "mujoco-wind", "mujoco/frozen", "mujoco-wind/frozen")
+#: Thesis section 3.4 ("we use 3 lasers on the robot"); it gives no angles, so these are the
+#: forward beam and the two at 45 degrees either side, the middle three of the default five.
+THESIS_BEAMS_DEG = [45.0, 0.0, -45.0]
 
 
 def variants(part: str) -> dict[str, GPQRunConfig]:
@@ -56,6 +64,12 @@ def variants(part: str) -> dict[str, GPQRunConfig]:
         }
     if part == "qbins":
         return {"bins4": replace(base, qlearning=replace(base.qlearning, bins=4), run_mfrl=False)}
+    if part == "beams3":
+        task = replace(base.task, sensor=replace(base.task.sensor, angles_deg=THESIS_BEAMS_DEG))
+        three = replace(base, task=task, run_mfrl=False)
+        return {
+            f"bins{b}": replace(three, qlearning=replace(three.qlearning, bins=b)) for b in (20, 4)
+        }
     if part == "mfrlpsi":
         return {
             f"psi{psi}_Psi{Psi}": replace(base, mfrl=replace(base.mfrl, psi=psi, Psi=Psi))
@@ -168,6 +182,13 @@ def report(part: str) -> dict:
                     "median_final_reward_per_epoch": _median(
                         x.get("final_reward_per_epoch") for x in rs
                     ),
+                    "iqm_ci": {
+                        "mean_reward_per_epoch": _iqm_ci(curves.mean(axis=1)),
+                        "final_reward_per_epoch": _iqm_ci(
+                            [x.get("final_reward_per_epoch") for x in rs]
+                        ),
+                        "crashes_per_100": _iqm_ci([x["crashes_per_100"] for x in rs]),
+                    },
                 }
         for sim in sims:
             g = np.array([r["gpq"][sim]["reward_per_epoch"] for r in runs], dtype=float)
@@ -212,6 +233,18 @@ def report(part: str) -> dict:
     return table
 
 
+def _iqm_ci(values) -> dict | None:
+    """IQM over the seeds with a 95% bootstrap interval, and the range (None if any is missing)."""
+    from mfrl.evaluation.stats import stratified_bootstrap
+
+    if any(v is None for v in values):
+        return None
+    v = np.asarray(values, dtype=float)
+    ci = stratified_bootstrap([v])
+    span = [float(v.min()), float(v.max())]
+    return {"iqm": ci.estimate, "ci95": [ci.low, ci.high], "min_max": span}
+
+
 def _ratio(a: float | None, b: float | None) -> float | None:
     if a is None or not b:
         return None
@@ -220,7 +253,7 @@ def _ratio(a: float | None, b: float | None) -> float | None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parts = ["main", "model", "qbins", "topinit", "mfrlpsi"]
+    parts = ["main", "model", "qbins", "beams3", "topinit", "mfrlpsi"]
     ap.add_argument("--part", default="main", choices=parts)
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--first-seed", type=int, default=0)
@@ -229,8 +262,8 @@ def main() -> None:
     folder = RESULTS / "gpq_study" / args.part
     folder.mkdir(parents=True, exist_ok=True)
     if not args.report:
-        for variant, cfg in variants(args.part).items():
-            for seed in range(args.first_seed, args.first_seed + args.seeds):
+        for seed in range(args.first_seed, args.first_seed + args.seeds):  # all variants per seed
+            for variant, cfg in variants(args.part).items():
                 path = folder / f"{variant}-seed{seed}.json"
                 if path.exists():
                     continue

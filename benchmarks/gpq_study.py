@@ -202,6 +202,7 @@ def report(part: str) -> dict:
                 "seeds_gpq_mean_above": int(np.sum(g.mean(1) > q.mean(1))),
                 "crash_ratio_of_medians": _ratio(_median(gc), _median(qc)),
                 "seeds_crashes_at_most_half": int(half),
+                "paired": _paired(g.mean(1), q.mean(1), gc, qc),
             }
         if all("mfrl" in r for r in runs):
             mf = [r["mfrl"] for r in runs]
@@ -243,6 +244,19 @@ def _iqm_ci(values) -> dict | None:
     ci = stratified_bootstrap([v])
     span = [float(v.min()), float(v.max())]
     return {"iqm": ci.estimate, "ci95": [ci.low, ci.high], "min_max": span}
+
+
+def _paired(g_mean, q_mean, g_crashes, q_crashes) -> dict:
+    """Per-seed GPQ minus Q-learning mean reward per epoch, and GPQ / Q-learning crashes: the
+    IQM over the seeds with a 95% bootstrap interval (an interval off 0, or off 1, is a win)."""
+    from mfrl.evaluation.stats import paired_ratios, stratified_bootstrap
+
+    diff = stratified_bootstrap([np.asarray(g_mean) - np.asarray(q_mean)])
+    ratio = paired_ratios([g_crashes], [q_crashes])
+    return {
+        "mean_reward_gpq_minus_qlearning": {"iqm": diff.estimate, "ci95": [diff.low, diff.high]},
+        "crash_ratio_gpq_over_qlearning": {"iqm": ratio.estimate, "ci95": [ratio.low, ratio.high]},
+    }
 
 
 def _ratio(a: float | None, b: float | None) -> float | None:

@@ -12,6 +12,7 @@ from mfrl.config import RungConfig
 from mfrl.mavlink.autopilots import ARDUPILOT, PX4
 from mfrl.mavlink.errors import CommandRefusedError
 from mfrl.mavlink.protocol import mavlink
+from mfrl.mavlink.safety import SafetyGate
 from mfrl.rungs.base import ACTION_NAMES
 from mfrl.rungs.mavlink import MavlinkRung
 from mfrl.sitl import PROFILES
@@ -114,3 +115,31 @@ def test_altitude_is_above_the_ground_not_the_estimators_origin(scene):
     drift = v.height_drift * v.time
     assert drift > 0.5  # without following the ground it would have flown that much lower
     assert all(abs(h - 1.0) < 0.3 for h in heights), heights
+
+
+def test_a_take_off_ending_short_of_the_altitude_climbs_the_rest_in_guided_flight(
+    scene, monkeypatch
+):
+    # PX4 SIH: its height estimate rose while it spun up on the ground, so its take-off held
+    # its altitude by the estimate 0.4-1 m too low; the rangefinder sees it, the rung climbs on
+    sent: list[float] = []  # each setpoint's altitude above the datum, as the gate checked it
+    check = SafetyGate.check
+
+    def checked(gate: SafetyGate, n: float, e: float, d: float, t: float) -> None:
+        check(gate, n, e, d, t)
+        sent.append(gate.anchor.to_scene(n, e, d)[2])
+
+    monkeypatch.setattr(SafetyGate, "check", checked)
+    rise = 0.6  # its take-off holds 0.4 m above the floor: below the fence's 0.5 m
+    with sitl_thread(scene, autopilot="px4", speedup=PX4_SPEEDUP, takeoff_rise=rise) as v:
+        rung = _rung(scene, v)
+        try:
+            tr = rung.step(N)
+            first = v.altitude  # the true height above the floor
+            rung.step(E)
+            second = v.altitude
+        finally:
+            rung.close()
+    assert not tr.info["blocked"] and not tr.info.get("timeout")
+    assert abs(first - 1.0) < 0.3 and abs(second - 1.0) < 0.3, (first, second)
+    assert sent and all(0.5 <= a <= 2.0 for a in sent)  # the fence's altitudes

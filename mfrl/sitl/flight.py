@@ -44,7 +44,8 @@ class Flight:
     def height_bias(self) -> float:
         """Reported down less true down, m (PX4 SIH: its origin lies below the ground, and its
         height estimate rises slowly)."""
-        return -(self.profile.origin_below_ground + self.height_drift * self.time)
+        drift = self.profile.origin_below_ground + self.height_drift * self.time
+        return -(drift + self._takeoff_bias)
 
     def tick(self) -> None:
         """One control period."""
@@ -204,6 +205,7 @@ class Flight:
         self.armed = False
         self.taking_off = False
         self._stuck_takeoff = False
+        self._takeoff_bias = 0.0  # on the ground the estimate settles again
         self.event("disarmed", why=why)
         self.statustext(6, f"Disarming motors ({why})")
         back = self.profile.returns_to_user_mode and self._user_mode != self.mode
@@ -280,10 +282,13 @@ class Flight:
             self._stuck_takeoff = True
             self.event("takeoff_stuck", altitude=alt, far=far)
             return True
-        self._target_alt = float(alt)
+        # the estimate rises as it spins up: the take-off ends that much lower (not below the
+        # ground, where it would never lift off)
+        self._takeoff_bias = min(self.takeoff_rise, alt - 0.2)
+        self._target_alt = float(alt) - self._takeoff_bias
         self.taking_off = True
         x, y, _ = self.quad.position.tolist()
-        self._hold = (x, y, self.z_rest + alt)
+        self._hold = (x, y, self.z_rest + self._target_alt)
         self.ctrl.reset(self.quad)
         if self.profile.takeoff_mode:
             self._set_mode(self.profile.takeoff_mode)

@@ -71,6 +71,10 @@ class SitlProfile:
     #: five minutes)
     origin_below_ground: float = 0.0
     height_drift: float = 0.0
+    #: ... and rises this much more as a take-off starts, m, for the rest of the flight: the
+    #: take-off ends at its altitude by the estimate, this much lower above the ground (PX4 SIH
+    #: behind a lossy link: 0.4 m and 1 m while it sat spinning up on the ground)
+    takeoff_rise: float = 0.0
     prevents_arming: tuple[str, ...] = ()  # modes it cannot arm in (PX4: LAND, RTL)
 
     @property

@@ -70,6 +70,7 @@ class SitlOptions:
     boot_time: float | None = None  # s until ready to fly; None: the profile's
     wander: float | None = None  # m of hover wander; None: the profile's
     height_drift: float | None = None  # m/s the height estimate rises; None: the profile's
+    takeoff_rise: float | None = None  # m it rises as a take-off starts; None: the profile's
 
 
 class SitlVehicle(Flight, Inbox, Outbox):
@@ -137,9 +138,11 @@ class SitlVehicle(Flight, Inbox, Outbox):
         self.boot_time = float(p.boot_time if o.boot_time is None else o.boot_time)
         self.wander = float(p.wander if o.wander is None else o.wander)
         self.height_drift = float(p.height_drift if o.height_drift is None else o.height_drift)
+        self.takeoff_rise = float(p.takeoff_rise if o.takeoff_rise is None else o.takeoff_rise)
+        self._takeoff_bias = 0.0  # the estimate's rise of this flight's take-off, m
         self.home_down = self.height_bias()  # local down of home (reset on arming)
-        if self.boot_time < 0 or self.wander < 0:
-            raise ValueError("boot_time and wander must be >= 0")
+        if self.boot_time < 0 or self.wander < 0 or self.takeoff_rise < 0:
+            raise ValueError("boot_time, wander and takeoff_rise must be >= 0")
         self._rng = random.Random(o.seed)
         self._offset = [0.0, 0.0, 0.0]  # the wander's current offset of the held position, m
         self._prearm_said = -math.inf

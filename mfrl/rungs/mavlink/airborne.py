@@ -6,12 +6,19 @@ above mean sea level), a second of setpoints, OFFBOARD (what differs is the auto
 in the air inside the fence is taken over where it is; one that is landing (a failsafe's LAND)
 is let land first. An accepted take-off that does not climb is tried once more, then the
 vehicle is disarmed (or landed) and the step fails.
+
+A take-off climbs to the altitude by the autopilot's height estimate, which need not be the
+altitude above the ground the downward rangefinder sees: PX4 SIH's estimate rose 0.4 m and 1 m
+while it sat spinning up on the ground, and its take-off then held 0.5 m above the floor, or on
+it. Once the take-off holds its own altitude, guided flight climbs the rest: its first setpoint
+above the vehicle at the fence's lowest altitude if the vehicle is lower, then to the altitude.
 """
 
 from __future__ import annotations
 
 import logging
 import time
+from collections import deque
 
 import numpy as np
 
@@ -22,7 +29,14 @@ from mfrl.mavlink.protocol import mavlink
 from mfrl.mavlink.readiness import wait_ready
 from mfrl.mavlink.safety import SafetyGate
 
-__all__ = ["CLIMB_FRACTION", "CLIMB_RISE", "CLIMB_WAIT", "Airborne"]
+__all__ = [
+    "CLIMB_FRACTION",
+    "CLIMB_RISE",
+    "CLIMB_WAIT",
+    "HEIGHT_TOLERANCE",
+    "TAKEOFF_HELD",
+    "Airborne",
+]
 
 log = logging.getLogger("mfrl.mavlink")
 
@@ -31,6 +45,12 @@ log = logging.getLogger("mfrl.mavlink")
 CLIMB_RISE, CLIMB_FRACTION = 0.25, 0.25
 #: ... within this many vehicle seconds of its acceptance; else it is tried once more.
 CLIMB_WAIT = 8.0
+#: A take-off holds its own altitude (by the estimate, within the rung's height tolerance) for
+#: this many vehicle seconds: it has ended, wherever the rangefinder's ground puts it.
+TAKEOFF_HELD = 2.0
+#: A move has arrived at its height within this (m, or the arrival distance if larger): a grid
+#: move needs its cell, not an exact height (PX4 SIH's height swung +-0.2 m holding).
+HEIGHT_TOLERANCE = 0.3
 
 
 class Airborne:
@@ -119,20 +139,50 @@ class Airborne:
                 client.peer,
                 state,
             )
-        self._wait_altitude(client)
-        self._start_guided(client)
+        self._wait_altitude(client, ground)
+        if not client.streaming:  # else guided flight climbed the rest
+            self._start_guided(client)
 
-    def _wait_altitude(self, client: VehicleClient) -> None:
+    def _wait_altitude(self, client: VehicleClient, takeoff_ground: float) -> None:
+        """Wait for the take-off to reach the altitude above the ground; if it ends lower (its
+        height estimate was off), climb the rest in guided flight."""
         target = self.altitude - max(0.1, 0.1 * self.altitude)
+        own = self.altitude - HEIGHT_TOLERANCE  # the take-off's own account, by the estimate
+        held: deque[float] = deque(maxlen=1)  # since when it holds its own altitude
+        ended = False
 
         def high() -> bool:
             # above the ground, as the downward rangefinder sees it if there is one: PX4's
             # height estimate can move by half a metre in its first minutes
+            nonlocal ended
             self._follow_ground(client)
-            up = self.anchor.ground_down - client.local_position().z
-            return up >= target and client.landed_state in (0, IN_AIR, TAKEOFF)
+            lp = client.local_position()
+            flying = client.landed_state in (0, IN_AIR, TAKEOFF)
+            if self.anchor.ground_down - lp.z >= target and flying:
+                return True
+            if takeoff_ground - lp.z < own or not flying:
+                held.clear()
+            elif not held:
+                held.append(client.clock.now())
+            ended = bool(held) and client.clock.now() - held[0] >= TAKEOFF_HELD
+            return ended
 
-        if not client.wait(high, self.altitude / 0.3 + 10.0, vehicle_time=True):
+        reached = client.wait(high, self.altitude / 0.3 + 10.0, vehicle_time=True)
+        if reached and ended and client.armed:
+            lp = client.local_position()
+            log.warning(
+                "%s: the take-off ended %.2f m above the ground the downward rangefinder sees "
+                "(%.2f m by its height estimate): climbing to %g m in guided flight",
+                client.peer,
+                self.anchor.ground_down - lp.z,
+                takeoff_ground - lp.z,
+                self.altitude,
+            )
+            self._start_guided(client, climb=True)
+            reached = self._climb(client, target)
+            if not reached:
+                client.stop_stream()
+        if not reached:
             lp = client.local_position()
             raise VehicleError(
                 f"{client.peer} did not climb to {self.altitude:g} m after take-off "
@@ -141,10 +191,30 @@ class Airborne:
                 f"local down {lp.z:.2f} m)"
             )
 
-    def _start_guided(self, client: VehicleClient) -> None:
+    def _climb(self, client: VehicleClient, target: float) -> bool:
+        """Climb in guided flight to the altitude over where the vehicle is; False if it does
+        not get ``target`` m above the ground within the time a move may take."""
+        lp = client.local_position()
+        carrot = client.fly_to((lp.x, lp.y, self.anchor.ground_down - self.altitude), self.speed)
+
+        def high() -> bool:
+            self._follow_ground(client)  # moves the setpoint with the datum
+            up = self.anchor.ground_down - client.local_position().z
+            return client.armed and client.in_mode("guided") and up >= target
+
+        timeout = carrot.duration + self.settings.move_timeout
+        return client.wait(high, timeout, vehicle_time=True)
+
+    def _start_guided(self, client: VehicleClient, *, climb: bool = False) -> None:
+        """Stream setpoints holding the vehicle's position, then guided mode. With ``climb``,
+        one below the fence's lowest altitude is held at that altitude above it instead."""
         lp = client.local_position()
         gate = SafetyGate(self.fence, self.anchor, self.settings.max_speed)
-        client.start_stream(gate, (lp.x, lp.y, lp.z))
+        down = lp.z
+        if climb:
+            g = self.anchor.ground_down
+            down = max(min(down, g - self.fence.alt_min), g - self.fence.alt_max)
+        client.start_stream(gate, (lp.x, lp.y, down))
         ap = client.autopilot
         if ap is not None and ap.guided_needs_stream:
             t0 = client.now()

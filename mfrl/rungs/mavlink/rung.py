@@ -23,7 +23,7 @@ from mfrl.mavlink.errors import ConsentError, LinkLostError, VehicleError
 from mfrl.mavlink.prepare import prepare
 from mfrl.mavlink.settings import FlightSettings, flight_settings
 from mfrl.rungs.base import Rung
-from mfrl.rungs.mavlink.airborne import Airborne
+from mfrl.rungs.mavlink.airborne import HEIGHT_TOLERANCE, Airborne
 from mfrl.rungs.mavlink.dry_run import DryRun
 from mfrl.rungs.mavlink.ground import GroundDatum
 from mfrl.rungs.mavlink.guard import SafetyLayer
@@ -43,9 +43,6 @@ ARRIVAL_FRACTION = 0.1
 ARRIVAL_SPEED = 0.25
 #: ... but never more than this fraction of a cell (the move must end in its target cell).
 ARRIVAL_MAX_FRACTION = 0.45
-#: A move has arrived at its height within this (m, or the arrival distance if larger): a grid
-#: move needs its cell, not an exact height (PX4 SIH's height swung +-0.2 m holding).
-HEIGHT_TOLERANCE = 0.3
 #: A step starts with a flight to the cell centre when farther from it than this fraction.
 SETTLE_FRACTION = 0.25
 

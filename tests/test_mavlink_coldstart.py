@@ -142,8 +142,11 @@ def test_set_failsafes_writes_the_recommended_values_and_reads_them_back(scene, 
             client.close()
         recs = recommended(client.autopilot)
         assert len(lines) == len(recs)
-        for rec in recs:
-            assert np.isclose(v.params[rec.name], rec.value)
+        for rec in recs:  # ArduPilot 4.7 names SYSID_MYGCS MAV_GCS_SYSID
+            assert np.isclose(v.params[v.profile.param_aliases.get(rec.name, rec.name)], rec.value)
+        assert any(line.startswith("set MAV_GCS_SYSID") for line in lines) == (
+            autopilot == "ardupilot"
+        )
 
 
 def test_px4_take_off_is_sent_here_as_nan_not_at_zero_zero_where_px4_does_not_climb(scene):

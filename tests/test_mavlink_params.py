@@ -172,8 +172,8 @@ def test_mfrl_sitl_as_ardupilot_casts_integers(tmp_path):
     with sitl_thread(load_small(tmp_path)) as v:
         client = _prepared(v)
         try:
-            assert client.get_param("SYSID_MYGCS") == 255
-            m = client.params["SYSID_MYGCS"]
+            assert client.get_param("MAV_GCS_SYSID") == 255  # 4.7's name of SYSID_MYGCS
+            m = client.params["MAV_GCS_SYSID"]
             assert m.param_type == T.MAV_PARAM_TYPE_INT16 and m.param_value == 255.0
             assert client.set_param("FENCE_ENABLE", 1) == 1 and v.params["FENCE_ENABLE"] == 1
             assert client.get_param("FENCE_RADIUS") == 300.0
@@ -230,7 +230,7 @@ def test_the_checklist_prints_px4_integers_as_integers(tmp_path, monkeypatch):
         (
             "ardupilot",
             {"FENCE_ENABLE": 1, "FS_GCS_ENABLE": 5},
-            {"FENCE_RADIUS", "FENCE_ALT_MAX", "WPNAV_SPEED", "SYSID_MYGCS", "FS_GCS_TIMEOUT"},
+            {"FENCE_RADIUS", "FENCE_ALT_MAX", "WPNAV_SPEED", "MAV_GCS_SYSID", "FS_GCS_TIMEOUT"},
             [
                 "[WARN] geofence            FENCE_ENABLE = 1, FENCE_RADIUS not reported, "
                 "FENCE_ALT_MAX not reported;",
@@ -266,3 +266,10 @@ def test_an_unanswered_parameter_is_a_warning_not_a_crash(
     if silent is None:  # nothing answered: every parameter item warns
         for item in ("geofence", "speed limit", "link-loss failsafe"):
             assert f"[WARN] {item}" in out
+
+
+def test_mfrl_sitl_as_ardupilot_4_7_takes_the_old_name_of_its_gcs_system_id(tmp_path):
+    with sitl_thread(load_small(tmp_path), params={"SYSID_MYGCS": 200}) as v:
+        assert v.params["MAV_GCS_SYSID"] == 200 and "SYSID_MYGCS" not in v.params
+        assert v.profile.counts_gcs_heartbeat(200, v.params)
+        assert not v.profile.counts_gcs_heartbeat(255, v.params)

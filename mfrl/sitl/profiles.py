@@ -11,7 +11,7 @@ asks its profile and never compares autopilot names.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from mfrl.mavlink.autopilots import ARDUPILOT, PX4, Autopilot
 from mfrl.mavlink.protocol import mavlink
@@ -76,6 +76,9 @@ class SitlProfile:
     #: behind a lossy link: 0.4 m and 1 m while it sat spinning up on the ground)
     takeoff_rise: float = 0.0
     prevents_arming: tuple[str, ...] = ()  # modes it cannot arm in (PX4: LAND, RTL)
+    #: Older names of its parameters, each to its name (``--param`` takes either; the vehicle
+    #: reports only the new one, as the real autopilot does)
+    param_aliases: dict[str, str] = field(default_factory=dict)
 
     @property
     def param_encoding(self) -> str:
@@ -124,7 +127,8 @@ class SitlProfile:
 @dataclass(frozen=True)
 class ArduPilotSitl(SitlProfile):
     """ArduPilot Copter 4.7: GUIDED, relative take-off altitude, a fence that drops targets
-    outside it, GCS failsafe ``FS_GCS_ENABLE`` counting system ``SYSID_MYGCS`` only."""
+    outside it, GCS failsafe ``FS_GCS_ENABLE`` counting system ``MAV_GCS_SYSID`` only (4.7's name
+    of ``SYSID_MYGCS``)."""
 
     def inside_fence(self, params: dict[str, float], n: float, e: float, d: float) -> bool:
         if not params["FENCE_ENABLE"]:
@@ -132,7 +136,7 @@ class ArduPilotSitl(SitlProfile):
         return math.hypot(n, e) <= params["FENCE_RADIUS"] and -d <= params["FENCE_ALT_MAX"]
 
     def counts_gcs_heartbeat(self, source_system: int, params: dict[str, float]) -> bool:
-        return source_system == params.get("SYSID_MYGCS", 255)
+        return source_system == params.get("MAV_GCS_SYSID", 255)
 
     def gcs_failsafe(self, params: dict[str, float]) -> tuple[bool, float, str]:
         enable = int(params["FS_GCS_ENABLE"])
@@ -185,7 +189,7 @@ ARDUPILOT_SITL = ArduPilotSitl(
     autopilot=ARDUPILOT,
     params={
         "SYSID_THISMAV": 1,
-        "SYSID_MYGCS": 255,
+        "MAV_GCS_SYSID": 255,
         "FS_GCS_ENABLE": 0,
         "FS_GCS_TIMEOUT": 5.0,
         "FENCE_ENABLE": 0,
@@ -205,7 +209,7 @@ ARDUPILOT_SITL = ArduPilotSitl(
     },
     param_types={
         "SYSID_THISMAV": _I16,
-        "SYSID_MYGCS": _I16,
+        "MAV_GCS_SYSID": _I16,
         "FS_GCS_ENABLE": _I8,
         "FENCE_ENABLE": _I8,
         "FENCE_TYPE": _I8,
@@ -230,6 +234,7 @@ ARDUPILOT_SITL = ArduPilotSitl(
     idle_disarm_text="auto-disarm",
     prearm_text="PreArm: EKF3 waiting for GPS config data",
     takeoff_needs_mode="guided",
+    param_aliases={"SYSID_MYGCS": "MAV_GCS_SYSID"},  # renamed in 4.7
 )
 PX4_SITL = Px4Sitl(
     key="px4",

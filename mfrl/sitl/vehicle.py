@@ -91,6 +91,7 @@ class SitlVehicle(Flight, Inbox, Outbox):
         #: How this autopilot packs integer parameters into PARAM_VALUE's float.
         self.param_encoding = self.profile.param_encoding
         for k, v in o.params.items():
+            k = self.profile.param_aliases.get(k, k)
             if k not in self.params:
                 raise ValueError(f"unknown parameter {k}; known: {', '.join(sorted(self.params))}")
             try:

@@ -28,6 +28,7 @@ from mfrl.mavlink.prepare import home_amsl
 from mfrl.mavlink.protocol import mavlink
 from mfrl.mavlink.readiness import wait_ready
 from mfrl.mavlink.safety import SafetyGate
+from mfrl.rungs.mavlink.ground import GROUND_STEP
 
 __all__ = [
     "CLIMB_FRACTION",
@@ -198,7 +199,7 @@ class Airborne:
         carrot = client.fly_to((lp.x, lp.y, self.anchor.ground_down - self.altitude), self.speed)
 
         def high() -> bool:
-            self._follow_ground(client)  # moves the setpoint with the datum
+            self._sample_ground(client)  # the datum follows between moves (a step at a time)
             up = self.anchor.ground_down - client.local_position().z
             return client.armed and client.in_mode("guided") and up >= target
 
@@ -207,13 +208,15 @@ class Airborne:
 
     def _start_guided(self, client: VehicleClient, *, climb: bool = False) -> None:
         """Stream setpoints holding the vehicle's position, then guided mode. With ``climb``,
-        one below the fence's lowest altitude is held at that altitude above it instead."""
+        one lower than the fence's lowest altitude (and a datum's step) is held that high above
+        it instead: a setpoint inside the fence when the datum next moves."""
         lp = client.local_position()
         gate = SafetyGate(self.fence, self.anchor, self.settings.max_speed)
         down = lp.z
         if climb:
-            g = self.anchor.ground_down
-            down = max(min(down, g - self.fence.alt_min), g - self.fence.alt_max)
+            g, f = self.anchor.ground_down, self.fence
+            low, high = f.alt_min + GROUND_STEP, max(f.alt_max - GROUND_STEP, f.alt_min)
+            down = max(min(down, g - min(low, self.altitude)), g - high)
         client.start_stream(gate, (lp.x, lp.y, down))
         ap = client.autopilot
         if ap is not None and ap.guided_needs_stream:

@@ -15,14 +15,14 @@ trap: many "free" samples beside a few "blocked" ones keep the variance low and 
 the same closed door).
 
 Exploration is optimism in the face of uncertainty, with the known-ness test of R-max: a pair is
-*known* in a rung when it has been sampled there (or, where the rung trusts the rung below, is
-known below) and its predictive variance is under ``known_var``; an unknown pair is planned as the
-move it commands succeeding (the best outcome a move can have). A GP's generalisation alone never
-makes a pair known: a one-cell gap between two walls looks blocked to a GP whose length scale is a
-cell, and only a sample there says otherwise. Guarantee, such as it is: one sample of a pair brings
-its variance below the noise variance (``gp.noise_var``, 0.01 by default, below ``known_var``), so
-each rung takes at most one optimistic sample per pair and then plans it with what it saw: at most
-``cells x actions`` exploring samples per rung before every route it plans is known (R-max's
+*known* in a rung when it has been sampled there ``known_samples`` times (R-max's ``m``), or
+where the rung trusts the rung below, is known below and its predictive variance is under
+``known_var``; an unknown pair is planned as the move it commands succeeding (the best outcome a
+move can have). A GP's generalisation alone never makes a pair known: a one-cell gap between two
+walls looks blocked to a GP whose length scale is a cell, and only a sample there says otherwise.
+Guarantee, such as it is: each rung takes at most ``known_samples`` optimistic samples per pair
+and then plans it with what it saw: at most ``known_samples x cells x actions`` exploring samples
+per rung before every route it plans is known (R-max's
 explore-or-exploit argument, for near-deterministic moves). Where the rung below is *optimistic*
 (it shows openings the rung above lacks: "shortcuts") the top rung's plan stays optimistic and the
 argument holds. Where it is pessimistic (walls only below) and nothing near contradicted it, the
@@ -32,11 +32,14 @@ covers that case.
 Switching: in rung ``d > 0`` the agent steps down when the chosen pair is unknown in ``d``, is
 trusted there, and is unknown in ``d - 1`` too (the rung below can teach it cheaply; the action is
 then taken there). In rung ``d < top`` it steps up once rung ``d``'s greedy route from where it is
-to the goal uses known pairs only. Learning ends at any top-rung goal once the
+to the goal uses known pairs only, or once rung ``d``'s optimistic plan sees no way to the goal
+from where it is (on a noisy lower rung, a long route between walls can be worth less than
+wandering: that rung has nothing more to teach there). Learning ends at any top-rung goal once the
 greedy route from the start has been flown, pair by pair, in the top rung. It also ends, with
 ``converged = false`` and ``stop_reason``, when an episode in any rung takes one pair more than
-``repeat_limit`` times (a loop its model does not explain) or no top-rung goal came in ``stall``
-samples.
+``repeat_limit`` times since its last sample of a pair not yet known (a loop its model does not
+explain: exploring a long dead end and coming back crosses the same cells, but learns on the
+way) or no top-rung goal came in ``stall`` samples.
 
 Over 400 lines on purpose: one learner's model views, trust bookkeeping, empirical planner and
 switching rules share its per-rung state.
@@ -162,19 +165,18 @@ class ARMFRL(Agent):
         return self._arrays(d)[0]
 
     def known(self, d: int) -> np.ndarray:
-        """Rung ``d``'s known pairs (S, A): sampled in ``d`` with the variance of ``d``'s own
-        samples under ``known_var``, or trusted, known below and with the model's variance under
-        ``known_var`` (the model's variance at a pair sampled only in ``d`` keeps the rung below's
-        part, which ``d``'s samples cannot shrink)."""
+        """Rung ``d``'s known pairs (S, A): sampled ``known_samples`` times in ``d`` (R-max's
+        count; the GP's variance at the cell's centre is not asked of a sampled pair: a jittered
+        start's samples lie off the centre, where the variance can stay above ``known_var``
+        however often the pair is tried), or trusted, known below and with the model's variance
+        under ``known_var``."""
         if self._known_cache[d] is None:
             kv = self.cfg.agent.known_var
             own = self.own_views[d]
-            m = self.known_samples[d]
+            sampled = self.counts[d] >= self.known_samples[d]
             if own is None:
-                self._known_cache[d] = (self.counts[d] >= m) & (self.variance(d) < kv)
+                self._known_cache[d] = sampled
             else:
-                own.sync()
-                sampled = (self.counts[d] >= m) & (own.variance() < kv)
                 below = self.trusted[d] & self.known(d - 1)[self.below[d]]
                 self._known_cache[d] = sampled | (below & (self.variance(d) < kv))
         return self._known_cache[d]  # type: ignore[return-value]
@@ -283,7 +285,12 @@ class ARMFRL(Agent):
         if d < self.top:
             known = self.known(d)
             pairs = self.route(d, self._cell(d, self.position))
-            if pairs is not None and all(known[c, u] for c, u in pairs):
+            here = self._cell(d, self.position)
+            if (pairs is not None and all(known[c, u] for c, u in pairs)) or self._hopeless(
+                d, here
+            ):
+                # the route is known here, or this rung sees no way on (its own noise and
+                # collisions make every route worse than wandering): it has nothing to teach
                 self.switch(d + 1, "up")
                 d = self.d
         cell = self._cell(d, self.position)
@@ -309,6 +316,8 @@ class ARMFRL(Agent):
         if own is not None:
             own.add(state, s.action, nxt, rung.dt, self.speeds[d])
         cell = self._cell(d, state)
+        if self.counts[d][cell, s.action] < self.known_samples[d]:
+            self.episode_pairs.clear()  # the model learned: earlier repeats were not a loop
         self.counts[d][cell, s.action] += 1
         self.hits[d][cell, s.action, _offset(rung.grid, state, nxt)] += 1
         key = (cell, int(s.action))

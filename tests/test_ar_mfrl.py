@@ -118,7 +118,6 @@ def test_a_loop_or_a_stall_ends_the_run_with_a_reason(tiny):
     ladder.close()
 
 
-
 def _back_and_forth(ag, n: int, start: int = 0) -> None:
     """Feed ``n`` moves between (-3, -3) and (-3, -2) of the tiny world's bottom rung."""
     from mfrl.runlog import Sample

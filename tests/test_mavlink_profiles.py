@@ -143,3 +143,28 @@ def test_a_take_off_ending_short_of_the_altitude_climbs_the_rest_in_guided_fligh
     assert not tr.info["blocked"] and not tr.info.get("timeout")
     assert abs(first - 1.0) < 0.3 and abs(second - 1.0) < 0.3, (first, second)
     assert sent and all(0.5 <= a <= 2.0 for a in sent)  # the fence's altitudes
+
+
+def test_guided_mode_refused_for_too_few_setpoints_is_asked_again(scene, monkeypatch):
+    # a lossy link or a busy host: PX4 has not yet seen enough of the stream when the rung asks
+    # for OFFBOARD; the rung streams on and asks again, and the move is flown
+    from mfrl.sitl.inbox import Inbox
+
+    real = Inbox._offboard_ready
+    refused = []
+
+    def first_too_few(self):
+        if not refused:
+            refused.append(self.time)
+            return False
+        return real(self)
+
+    monkeypatch.setattr(Inbox, "_offboard_ready", first_too_few)
+    with sitl_thread(scene, autopilot="px4", speedup=PX4_SPEEDUP) as v:
+        rung = _rung(scene, v)
+        try:
+            tr = rung.step(N)
+        finally:
+            rung.close()
+    assert refused
+    assert not tr.info["blocked"] and not tr.info.get("timeout")

@@ -219,10 +219,18 @@ class Airborne:
             down = max(min(down, g - min(low, self.altitude)), g - high)
         client.start_stream(gate, (lp.x, lp.y, down))
         ap = client.autopilot
-        if ap is not None and ap.guided_needs_stream:
-            t0 = client.now()
-            client.wait(lambda: client.now() - t0 >= 1.2, 5.0)  # PX4: > 2 Hz for a second
-        client.set_mode("guided")
+        needs_stream = ap is not None and ap.guided_needs_stream
+        for attempt in (1, 2, 3):
+            if needs_stream:  # PX4: > 2 Hz for a second (a lossy link or a busy host: more)
+                t0 = client.now()
+                client.wait(lambda t0=t0: client.now() - t0 >= 1.2, 5.0)
+            try:
+                client.set_mode("guided")
+                break
+            except CommandRefusedError:
+                if attempt == 3 or not needs_stream:
+                    raise
+                log.warning("%s wants more of our setpoints before guided mode", client.peer)
         try:
             client.command(
                 mavlink.MAV_CMD_DO_CHANGE_SPEED,

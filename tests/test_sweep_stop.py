@@ -43,16 +43,35 @@ def sweep_file(tmp_path: Path, seeds: int, budget: int) -> Path:
     return path
 
 
+#: The driver as a terminal starts it: Ctrl-C at its default, whatever this process inherited
+#: (a test runner started in the background, or a library here, can leave SIGINT ignored, and
+#: an ignored signal stays ignored across exec).
+DRIVER = (
+    "import runpy, signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
+    "sys.argv[0] = 'mfrl'; runpy.run_module('mfrl.cli', run_name='__main__')"
+)
+
+
 def start_sweep(path: Path, out: Path) -> subprocess.Popen:
     """The sweep driver in a session of its own (a terminal's Ctrl-C reaches its group)."""
     command = ["sweep", str(path), "--out", str(out), "--workers", "2", "--quiet", "--no-plots"]
     return subprocess.Popen(
-        [sys.executable, "-m", "mfrl.cli", *command],
+        [sys.executable, "-c", DRIVER, *command],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
         start_new_session=True,
     )
+
+
+def sig_ignored(pid: int) -> bool | None:
+    """Whether process ``pid`` ignores SIGINT (its /proc status ``SigIgn`` mask)."""
+    try:
+        text = Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return None
+    mask = next(int(x.split()[1], 16) for x in text.splitlines() if x.startswith("SigIgn:"))
+    return bool(mask & (1 << (signal.SIGINT - 1)))
 
 
 def _stat(pid: int) -> list[str] | None:
@@ -152,8 +171,12 @@ def test_ctrl_c_cancels_queued_runs_and_stops_the_workers(tmp_path):
         wait_until(lambda: started(out, 2, 20) or driver.poll() is not None, "two runs under way")
         assert driver.poll() is None, driver.communicate()[1]
         workers = children(driver.pid)
+        ignored = sig_ignored(driver.pid)
         os.killpg(driver.pid, signal.SIGINT)  # what a terminal's Ctrl-C sends
-        _, stderr = driver.communicate(timeout=120)
+        try:
+            _, stderr = driver.communicate(timeout=120)
+        except subprocess.TimeoutExpired:
+            pytest.fail(f"the driver did not stop on SIGINT (SIGINT ignored: {ignored})")
         wait_until(lambda: not any(map(running, workers)), "the workers to stop", 60)
     finally:
         end_session(driver)

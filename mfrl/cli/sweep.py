@@ -74,12 +74,6 @@ def sweep(sweep_file, out, workers, ray_address, only, quiet, no_plots, table_on
             fg="red",
             err=True,
         )
-        if ray_address is None:
-            # the pool's workers are stopped and every run log is flushed as it goes: exit now,
-            # not through the executor's exit hook, which can wait for ever after an interrupt
-            sys.stdout.flush()
-            sys.stderr.flush()
-            os._exit(130)
         sys.exit(130)
     minutes = result.seconds / 60
     rate = result.ran / minutes if minutes > 0 else float("nan")

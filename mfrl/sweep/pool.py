@@ -70,12 +70,9 @@ def die_with_parent() -> None:
 
 def _stop_pool(pool: Any) -> None:
     """Cancel the runs not started and end the workers (they may hold a queued run already).
-    The executor has no public way to end its workers before Python 3.14, hence ``_processes``.
-    The workers end first, and the executor's own shutdown runs on a daemon thread: an
-    interrupt can leave the executor's internal locks where its shutdown waits for ever."""
-    import threading
-
+    The executor has no public way to end its workers before Python 3.14, hence ``_processes``."""
     procs = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
     for p in procs:
         p.terminate()
     for p in procs:
@@ -83,6 +80,3 @@ def _stop_pool(pool: Any) -> None:
         if p.is_alive():
             p.kill()
             p.join(timeout=10)
-    threading.Thread(
-        target=pool.shutdown, kwargs={"wait": False, "cancel_futures": True}, daemon=True
-    ).start()

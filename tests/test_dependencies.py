@@ -1,4 +1,4 @@
-"""The lower bounds in pyproject.toml are the versions uv.lock installs: the ones the suite runs on.
+"""The lower bounds in pyproject.toml are the versions uv.lock installs, the ones tested.
 
 Where the lock forks by Python version (numpy 2.5 needs Python 3.12), the floor is the version
 locked for the oldest Python the package supports."""

@@ -176,10 +176,12 @@ class Telemetry:
 
     def attitude_at(self, t: float) -> Any:
         """The ATTITUDE nearest to vehicle time ``t`` (s), None if none was received."""
-        if not self.attitudes:
+        with self._cond:  # a copy: the I/O thread appends while the search runs Python code
+            recent = list(self.attitudes)
+        if not recent:
             return None
         ms = t * 1000.0
-        return min(self.attitudes, key=lambda a: abs(a.time_boot_ms - ms))
+        return min(recent, key=lambda a: abs(a.time_boot_ms - ms))
 
     def now(self) -> float:
         """Vehicle time, s."""

@@ -49,7 +49,7 @@ def main() -> None:
     ap.add_argument("reference", type=Path)
     args = ap.parse_args()
     abl, ref = load(args.ablation), load(args.reference)
-    print("| learner | runs | converged, success >= 0.95 | M2 never | M2 top samples | final score |")
+    print("| learner | runs | converged, success >= 0.95 | M2 never | M2 top samples | final score")
     print("|---|---:|---:|---:|---|---|")
     pairs = []
     for label in sorted(abl):
@@ -63,7 +63,7 @@ def main() -> None:
         print(row(f"{agent} (reference, same seeds)", r))
         pairs.append((label, agent, a, r))
     print()
-    print("| ablated vs reference | worlds | P(ablated better), final score | M2 ablated / reference |")
+    print("| ablated vs reference | worlds | P(ablated better), final score | M2 ablated / ref. |")
     print("|---|---:|---|---|")
     for label, agent, a, r in pairs:
         worlds = sorted(a)

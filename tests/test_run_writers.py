@@ -77,7 +77,7 @@ def test_every_other_writer_is_refused_while_a_prepared_run_holds_the_directory(
     for args in (["--config", str(config), "--out", str(out)], ["--resume", str(out)]):
         r = CliRunner().invoke(main, ["run", *args, "--quiet"])
         assert r.exit_code == 2, r.output
-        (line,) = r.output.splitlines()[-1:]
+        (line,) = r.output.splitlines()  # the refusal alone
         assert line.startswith(f"error: {out} is in use by ") and names_the_holder(line, proc.pid)
     assert not (out / "samples.jsonl").exists()
     proc.stdin.close()  # the holder ends; its run can now be continued

@@ -34,11 +34,13 @@ def run(config_path, scene, ladder, seed, agent_name, out, resume, quiet, connec
     from mfrl.mavlink.settings import with_connect
     from mfrl.progress import LearningProgress
     from mfrl.run import execute, load_run_config, prepare
+    from mfrl.rundir_lock import acquire, park
 
     if resume is not None:
         if any(v is not None for v in (config_path, scene, ladder, seed, agent_name, out)):
             raise MfrlError("--resume takes the run directory's own config; drop other options")
         cfg, run_dir = with_connect(load_run_config(resume), connect), resume
+        park(acquire(run_dir))  # held from here, as prepare() holds a new run's: execute claims it
     else:
         cfg = load_config(config_path, scene=scene, ladder=ladder, seed=seed)
         if agent_name is not None:  # replace() re-validates: an unknown name names agent.name

@@ -116,3 +116,43 @@ def test_a_budget_past_the_gp_cap_is_fine_for_a_tabular_sweep(tmp_path):
     )
     sweep = load_sweep(tmp_path / "s.toml")
     assert [label for label, _ in sweep.agents] == ["qlearning"]
+
+
+@pytest.mark.timeout(60)  # without the cap, these expand and check 10^8 or more runs
+@pytest.mark.parametrize(
+    ("text", "key", "says"),
+    [
+        (
+            '[vary]\n"agent.psi" = { start = 0.0, stop = 1.0, num = 100000000 }\n',
+            "vary.agent.psi",
+            "100,000,000 values",
+        ),
+        (
+            '[vary]\n"agent.psi" = { start = 0.0, stop = 1.0, step = 1e-12 }\n',
+            "vary.agent.psi",
+            "values; a sweep runs at most 100,000",
+        ),
+        (
+            '[vary]\n"agent.psi" = { start = 0.0, stop = 1.0, step = nan }\n',
+            "vary.agent.psi",
+            "must be finite",
+        ),
+        ("seeds = 1000000000\n", "seeds", "1,000,000,000 seeds"),
+        ("seeds = { start = 0, count = 1000000000 }\n", "seeds", "1,000,000,000 seeds"),
+        ("seeds = { start = 0, count = 0 }\n", "seeds", "at least 1 seed"),
+        (
+            '[vary]\n"agent.psi" = { start = 0.0, stop = 1.0, num = 1000 }\n'
+            '"agent.Psi" = { start = 0.0, stop = 1.0, num = 1000 }\n',
+            "vary",
+            "1 agents x 1000 x 1000 varied values x 1 seeds make 1,000,000 runs; at most 100,000",
+        ),
+    ],
+)
+def test_a_sweep_too_large_to_check_is_refused_before_it_is_expanded(tmp_path, text, key, says):
+    path = sweep_file(tmp_path, HEAD + text if text.startswith("[vary]") else text + HEAD)
+    with pytest.raises(SweepError) as e:
+        load_sweep(path)
+    assert e.value.key == key and says in str(e.value), str(e.value)
+    out = tmp_path / "out"
+    result = CliRunner().invoke(main, ["sweep", str(path), "--out", str(out), "--quiet"])
+    assert result.exit_code == 2 and not out.exists() and result.output.count("\n") == 1

@@ -18,6 +18,11 @@ from mfrl.errors import ConfigError, MfrlError
 from mfrl.sweep.spec import RunSpec, Sweep, SweepError, flatten, set_dotted
 
 SWEEP_KEYS = ("name", "base", "config", "agents", "vary", "seeds")
+#: The most runs one sweep may have (and so the most values of a varied key, or seeds). Every
+#: run's config is checked before any starts, about 2 ms a run on a loaded core: 3 to 4 minutes
+#: at the cap. Checked before a range or a seed count is expanded, so no sweep file allocates
+#: or checks without bound.
+MAX_SWEEP_RUNS = 100_000
 
 
 def load_sweep(path: str | Path) -> Sweep:
@@ -59,6 +64,15 @@ def load_sweep(path: str | Path) -> Sweep:
     if "scene" in vary:
         vary["scene"] = [_scene_path(v, path) for v in vary["scene"]]
     seeds = _seeds(raw.get("seeds", 1), src)
+    n_runs = len(agents) * math.prod(len(v) for v in vary.values()) * len(seeds)
+    if n_runs > MAX_SWEEP_RUNS:
+        raise SweepError(
+            "vary" if vary else "seeds",
+            f"{len(agents)} agents x {' x '.join(str(len(v)) for v in vary.values()) or '1'} "
+            f"varied values x {len(seeds)} seeds make {n_runs:,} runs; "
+            f"at most {MAX_SWEEP_RUNS:,} in one sweep",
+            src,
+        )
     name = raw.get("name", path.stem)
     if not isinstance(name, str):
         raise SweepError("name", f"must be a string, got {name!r}", src)
@@ -193,6 +207,7 @@ def _values(v: Any, key: str, src: str) -> list[Any]:
     if isinstance(v, list):
         if not v:
             raise SweepError(key, "needs at least one value", src)
+        _cap(len(v), key, "values", src)
         return v
     if isinstance(v, dict):
         extra = set(v) - {"start", "stop", "step", "num"}
@@ -213,12 +228,16 @@ def _values(v: Any, key: str, src: str) -> list[Any]:
         if "num" in v:
             if not isinstance(v["num"], int) or v["num"] < 1:
                 raise SweepError(key, f"num must be an integer >= 1, got {v['num']}", src)
+            _cap(v["num"], key, "values", src)
             xs = np.linspace(start, stop, v["num"])
         else:
             step = v["step"]
             if step == 0 or (stop - start) * step < 0:
                 raise SweepError(key, f"step {step} does not go from {start} to {stop}", src)
+            if not all(math.isfinite(x) for x in (start, stop, step)):
+                raise SweepError(key, "range bounds and step must be finite", src)
             n = math.floor((stop - start) / step + 1e-9) + 1
+            _cap(n, key, "values", src)
             xs = start + step * np.arange(n)
         ints = all(isinstance(v[k], int) for k in ("start", "stop", "step") if k in v)
         if ints and all(float(x).is_integer() for x in xs):
@@ -227,14 +246,24 @@ def _values(v: Any, key: str, src: str) -> list[Any]:
     raise SweepError(key, f"must be a list or a range {{start, stop, step | num}}, got {v!r}", src)
 
 
+def _cap(n: int, key: str, what: str, src: str) -> None:
+    """Refuse ``n`` values (or seeds) of one key beyond what a sweep may run."""
+    if n > MAX_SWEEP_RUNS:
+        raise SweepError(key, f"{n:,} {what}; a sweep runs at most {MAX_SWEEP_RUNS:,}", src)
+
+
 def _seeds(v: Any, src: str) -> list[int]:
     if isinstance(v, int) and not isinstance(v, bool):
         if v < 1:
             raise SweepError("seeds", f"needs at least 1 seed, got {v}", src)
+        _cap(v, "seeds", "seeds", src)
         return list(range(v))
     if isinstance(v, dict):
         if set(v) != {"start", "count"} or not all(isinstance(x, int) for x in v.values()):
             raise SweepError("seeds", "a seed range is {start = INT, count = INT}", src)
+        if v["count"] < 1:
+            raise SweepError("seeds", f"needs at least 1 seed, got count = {v['count']}", src)
+        _cap(v["count"], "seeds", "seeds", src)
         return list(range(v["start"], v["start"] + v["count"]))
     if isinstance(v, list) and v and all(isinstance(x, int) for x in v):
         if len(set(v)) != len(v):

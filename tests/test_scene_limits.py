@@ -171,6 +171,22 @@ def test_a_site_at_infinity_is_an_error_naming_it(tmp_path):
     assert err.element == 'site name="start"' and "must be finite" in str(err)
 
 
+@pytest.mark.parametrize(
+    ("world", "element"),
+    [
+        ('\n    <light name="sun" pos="0 nan 20" dir="0 0 -1"/>', 'light name="sun"'),
+        ('\n    <geom name="wall_A" class="obstacle" pos="nan 0 1"/>', 'geom name="wall_A"'),
+    ],
+)
+def test_a_nan_anywhere_is_one_line_naming_its_element(tmp_path, world, element, capfd):
+    """MuJoCo's own NaN warning is not printed beside the error, and a NaN in an element no other
+    check reads (a light) is refused too."""
+    err = error(write(tmp_path, world))
+    assert err.element == element and err.line is not None and "finite" in str(err)
+    out, errs = capfd.readouterr()
+    assert "NaN" not in out + errs
+
+
 def test_too_many_obstacles_or_too_large_a_file(tmp_path):
     geoms = "".join(
         f'\n    <geom class="obstacle" pos="{-450 + (i % 450) * 2} {-450 + (i // 450) * 2} 1"/>'

@@ -41,6 +41,7 @@ from mfrl.world.scene.limits import (
     PREFIX,
     TOUCH_TOL,
 )
+from mfrl.world.scene import mujoco_warnings
 from mfrl.world.scene.mjcf import OBSTACLE_TYPES, mujoco_error, numerics, obstacles, parse_xml, site
 from mfrl.world.scene.model import CLEARANCE, Motion, Obstacle, Scene
 
@@ -91,11 +92,12 @@ def load_scene(path: str | Path) -> Scene:
         raise SceneError(
             path, "a scene is one file: <include> is not supported", "include", lines.get(id(inc))
         )
-    try:
-        spec = mujoco.MjSpec.from_file(str(path))
-        model = spec.compile()
-    except (ValueError, RuntimeError) as e:
-        raise mujoco_error(path, e) from None
+    with mujoco_warnings.captured() as warned:
+        try:
+            spec = mujoco.MjSpec.from_file(str(path))
+            model = spec.compile()
+        except (ValueError, RuntimeError) as e:
+            raise mujoco_error(path, e) from None
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
 
@@ -127,5 +129,6 @@ def load_scene(path: str | Path) -> Scene:
         clearance=clearance,
     )
     check_sites(scene, sites)
+    mujoco_warnings.refuse(path, warned, root, lines)  # what the checks above did not name
     check_reachable(scene, sites["goal"][1])
     return scene

@@ -26,6 +26,7 @@ import mujoco
 from mfrl.core import Rewards
 from mfrl.errors import SceneError
 from mfrl.world.grid import GridSizeError, OccupancyGrid, grid_shape
+from mfrl.world.scene import mujoco_warnings
 from mfrl.world.scene.checks import CUT_NAMES, check_reachable, check_sites, cut_obstacles
 from mfrl.world.scene.footprint import Footprint
 from mfrl.world.scene.limits import (
@@ -41,7 +42,6 @@ from mfrl.world.scene.limits import (
     PREFIX,
     TOUCH_TOL,
 )
-from mfrl.world.scene import mujoco_warnings
 from mfrl.world.scene.mjcf import OBSTACLE_TYPES, mujoco_error, numerics, obstacles, parse_xml, site
 from mfrl.world.scene.model import CLEARANCE, Motion, Obstacle, Scene
 

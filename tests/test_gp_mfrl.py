@@ -113,6 +113,7 @@ def _blocked(i: int, xy: tuple[float, float], action: int) -> Sample:
     )
 
 
+@pytest.mark.timeout(900)  # up to 1500 GP samples: over 300 s with a load of 16 on 2 cores
 @pytest.mark.parametrize("explore", [0.0, 3.0])
 def test_explores_when_a_wrong_confident_model_puts_the_goal_out_of_reach(explore):
     """Two noisy blocked moves into the goal (it is in the corner at (10, 10)) make the mean model

@@ -207,3 +207,41 @@ def test_a_varied_scene_is_relative_to_the_sweep_file_and_a_bad_one_fails_alone(
     assert result.ran == 1 and len(result.failed) == 1
     (error,) = result.failed.values()
     assert error.startswith("SceneError: ") and "broken.xml" in error and "goal" in error
+
+
+class _StartingRay:
+    """Ray's init/shutdown as a local start sees them: the first ``fails`` starts raise ``error``."""
+
+    def __init__(self, fails: int, error: str):
+        self.fails, self.error, self.calls = fails, error, []
+
+    def init(self, **options) -> None:
+        self.calls.append(("init", options["num_cpus"]))
+        if self.fails:
+            self.fails -= 1
+            raise Exception(self.error)
+
+    def shutdown(self) -> None:
+        self.calls.append(("shutdown", None))
+
+
+RAYLET_LATE = (
+    "The current node timed out during startup. This could happen because some of the raylet "
+    "failed to startup or the GCS has become overloaded."
+)
+
+
+def test_a_local_ray_start_whose_raylet_registers_late_is_tried_again():
+    from mfrl.sweep.ray_backend import init_local
+
+    ray = _StartingRay(fails=2, error=RAYLET_LATE)  # a loaded machine: Ray's fixed 30 s ran out
+    init_local(ray, 2)
+    assert ray.calls == [("init", 2), ("shutdown", None)] * 2 + [("init", 2)]
+    always = _StartingRay(fails=10, error=RAYLET_LATE)
+    with pytest.raises(Exception, match="timed out during startup"):
+        init_local(always, 1, attempts=3)
+    assert [c for c, _ in always.calls].count("init") == 3
+    other = _StartingRay(fails=1, error="no such address")  # another error is not retried
+    with pytest.raises(Exception, match="no such address"):
+        init_local(other, 1)
+    assert other.calls == [("init", 1)]

@@ -11,11 +11,15 @@ from mfrl.sweep.runs import Finished, describe_failure, run_one_portably
 #: Waits of a local Ray instance's start, seconds (Ray's environment variables, read as the
 #: instance starts; one already set wins). Ray's defaults, 30 s for the GCS server's port and its
 #: connection and 60 s for a worker to register, are short for a loaded 2-core machine, where a
-#: local start once timed out. (Ray's 30 s for the raylet to register is not configurable.)
+#: local start once timed out. (Ray's 30 s for the raylet to register is not configurable: a
+#: start that runs out of it is tried again, up to ``LOCAL_START_ATTEMPTS`` times in all.)
 LOCAL_START_WAITS = {
     "RAY_gcs_server_port_wait_time_s": "300",
     "RAY_worker_register_timeout_seconds": "300",
 }
+LOCAL_START_ATTEMPTS = 3
+#: What Ray's exception says when the raylet did not register in its 30 s.
+_RAYLET_TIMEOUT = "timed out during startup"
 
 
 def run_ray(payload: list[dict[str, Any]], address: str, workers: int, finished: Finished) -> None:
@@ -29,12 +33,7 @@ def run_ray(payload: list[dict[str, Any]], address: str, workers: int, finished:
         added = [k for k in LOCAL_START_WAITS if k not in os.environ]
         os.environ.update({k: LOCAL_START_WAITS[k] for k in added})
         try:
-            ray.init(
-                num_cpus=max(1, workers),
-                include_dashboard=False,
-                log_to_driver=False,
-                configure_logging=False,
-            )
+            init_local(ray, workers)
         finally:
             for k in added:  # the instance's processes have read them
                 os.environ.pop(k, None)
@@ -59,3 +58,21 @@ def run_ray(payload: list[dict[str, Any]], address: str, workers: int, finished:
             raise
     finally:
         ray.shutdown()
+
+
+def init_local(ray: Any, workers: int, attempts: int = LOCAL_START_ATTEMPTS) -> None:
+    """Start a local Ray instance with ``workers`` CPUs; a start whose raylet missed Ray's fixed
+    30 s to register (a loaded machine) is shut down and tried again."""
+    for attempt in range(1, attempts + 1):
+        try:
+            ray.init(
+                num_cpus=max(1, workers),
+                include_dashboard=False,
+                log_to_driver=False,
+                configure_logging=False,
+            )
+            return
+        except Exception as e:
+            if _RAYLET_TIMEOUT not in str(e) or attempt == attempts:
+                raise
+            ray.shutdown()

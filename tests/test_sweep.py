@@ -210,7 +210,7 @@ def test_a_varied_scene_is_relative_to_the_sweep_file_and_a_bad_one_fails_alone(
 
 
 class _StartingRay:
-    """Ray's init/shutdown as a local start sees them: the first ``fails`` starts raise ``error``."""
+    """Ray's init and shutdown as a local start sees them: the first ``fails`` starts raise."""
 
     def __init__(self, fails: int, error: str):
         self.fails, self.error, self.calls = fails, error, []

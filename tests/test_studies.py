@@ -18,7 +18,7 @@ from mfrl.sweep import load_sweep
 ROOT = Path(__file__).resolve().parents[1]
 STUDIES = ROOT / "benchmarks" / "studies"
 SUITE = sorted(f"suite/{p.stem}" for p in (SCENES_DIR / "suite").glob("*.xml"))
-LEARNERS = ["gp-mfrl", "gp-single", "rmax-mfrl"]
+LEARNERS = ["ar-mfrl", "gp-mfrl", "gp-single", "rmax-mfrl"]
 
 
 @pytest.mark.parametrize("path", sorted(STUDIES.glob("*.toml")), ids=lambda p: p.name)

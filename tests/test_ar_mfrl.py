@@ -183,3 +183,32 @@ def test_a_hopeless_plan_revokes_the_trust_in_untried_blocked_moves(tiny):
     assert not ag.trusted[1][start, 1:].any() and ag.trusted[1][start, 0]
     assert not ag._hopeless(1, start)
     ladder.close()
+
+
+def test_a_lower_rung_whose_likely_route_circles_over_known_pairs_steps_up(tiny):
+    """The noisy rung below knows both moves between the start and the cell above it; the plan
+    waits there for the rare move that slips diagonally past (a third of the down moves): its
+    most likely course goes round and round over known pairs. Flying that teaches nothing, so
+    the agent steps up instead of looping in the rung below."""
+    from mfrl.agents.ar_mfrl import STAY
+
+    _, ladder, ag = make(tiny)
+    grid = ladder[0].grid
+    a, b = (int(grid.cells_of(np.array([p]))[0]) for p in ([-3.0, -3.0], [-3.0, -2.0]))
+    up, down, slip = (
+        int(np.flatnonzero((o == OFFSETS).all(axis=1))[0]) for o in ((0, 1), (0, -1), (1, -1))
+    )
+    for cell in (a, b):
+        ag.counts[0][cell] = 3
+        ag.hits[0][cell, :, STAY] = 3  # every other move from both cells blocked
+    ag.hits[0][a, 0] = 0
+    ag.hits[0][a, 0, up] = 3
+    ag.hits[0][b, 1] = 0
+    ag.hits[0][b, 1, down], ag.hits[0][b, 1, slip] = 2, 1
+    ag._stale(0)
+    ladder[0].reset(position=grid.centre(grid.cell_of(np.array([-3.0, -3.0]))))
+    assert ag.d == 0 and ag.route(0, a) is None and not ag._hopeless(0, a)
+    assert ag.plan(0).policy[a] == 0 and ag.plan(0).policy[b] == 1
+    ag.choose()
+    assert ag.d == 1 and ag.switches[-1]["reason"] == "up"
+    ladder.close()

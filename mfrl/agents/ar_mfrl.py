@@ -32,9 +32,13 @@ covers that case.
 Switching: in rung ``d > 0`` the agent steps down when the chosen pair is unknown in ``d``, is
 trusted there, and is unknown in ``d - 1`` too (the rung below can teach it cheaply; the action is
 then taken there). In rung ``d < top`` it steps up once rung ``d``'s greedy route from where it is
-to the goal uses known pairs only, or once rung ``d``'s optimistic plan sees no way to the goal
-from where it is (on a noisy lower rung, a long route between walls can be worth less than
-wandering: that rung has nothing more to teach there). Learning ends at any top-rung goal once the
+(each action's most likely successor) uses known pairs only until it reaches the goal or comes
+back to a cell it passed, or once rung ``d``'s optimistic plan sees no way to the goal from where
+it is. A route that circles back over known pairs is a plan waiting for a rare outcome of the
+rung's noise (a move that slips two cells or past a corner); on a noisy lower rung a long route
+between walls can also be worth less than wandering. Either way that rung has nothing more to
+teach there, and flying the circle would only repeat known pairs until the loop rule stopped the
+run. Learning ends at any top-rung goal once the
 greedy route from the start has been flown, pair by pair, in the top rung. It also ends, with
 ``converged = false`` and ``stop_reason``, when an episode in any rung takes one pair more than
 ``repeat_limit`` times since its last sample of a pair not yet known (a loop its model does not
@@ -266,31 +270,37 @@ class ARMFRL(Agent):
     def route(self, d: int, cell: int) -> list[tuple[int, int]] | None:
         """Rung ``d``'s greedy route from ``cell`` along each action's most likely successor, as
         (cell, action) pairs; None if it never reaches the goal."""
+        pairs, reached = self._walk(d, cell)
+        return pairs if reached else None
+
+    def _walk(self, d: int, cell: int) -> tuple[list[tuple[int, int]], bool]:
+        """The pairs of rung ``d``'s greedy route from ``cell`` (each action's most likely
+        successor) until it reaches the goal (True) or comes back to a cell it passed (False)."""
         rung = self.ladder[d]
         plan = self.plan(d)
         tab = self.optimistic(d)
         pairs, seen = [], set()
         while cell != rung.goal_cell:
             if cell in seen or tab.terminal[cell]:
-                return None
+                return pairs, False
             seen.add(cell)
             act = int(plan.policy[cell])
             pairs.append((cell, act))
             cell = int(tab.succ[cell, act, int(np.argmax(tab.prob[cell, act]))])
-        return pairs
+        return pairs, True
 
     # --- acting --------------------------------------------------------------------------------
     def choose(self) -> tuple[int, float]:
         d = self.d
         if d < self.top:
             known = self.known(d)
-            pairs = self.route(d, self._cell(d, self.position))
             here = self._cell(d, self.position)
-            if (pairs is not None and all(known[c, u] for c, u in pairs)) or self._hopeless(
-                d, here
-            ):
-                # the route is known here, or this rung sees no way on (its own noise and
-                # collisions make every route worse than wandering): it has nothing to teach
+            pairs, _ = self._walk(d, here)
+            if all(known[c, u] for c, u in pairs) or self._hopeless(d, here):
+                # the route is known here, or its likely course circles back over known pairs
+                # (the plan waits for a rare outcome of this rung's noise: flying it again
+                # teaches nothing), or this rung sees no way on (its own noise and collisions
+                # make every route worse than wandering): it has nothing to teach
                 self.switch(d + 1, "up")
                 d = self.d
         cell = self._cell(d, self.position)

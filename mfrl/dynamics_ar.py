@@ -36,7 +36,8 @@ class ARVelocityModels:
     variance: initially ``delta_signal_var`` (default ``gp.signal_var``), bounded below by
     ``delta_signal_var_min``. ``rho_i`` starts at ``rho`` within ``rho_bounds``. With
     ``gp.optimize`` false nothing is fitted; ``refit = "never"`` fits only when :meth:`refit`
-    or a surprising sample (``surprise``, see :class:`~mfrl.gp.AutoregressiveGP`) asks.
+    or a surprising sample (``surprise``, ``surprise_restarts``, ``surprise_growth``: see
+    :class:`~mfrl.gp.AutoregressiveGP`) asks.
     """
 
     def __init__(
@@ -51,6 +52,8 @@ class ARVelocityModels:
         delta_signal_var: float | None = None,
         delta_signal_var_min: float = DELTA_SIGNAL_VAR_MIN,
         surprise: float | None = None,
+        surprise_restarts: int | None = None,
+        surprise_growth: float = 0.0,
         backend: Backend = "numpy",
     ):
         if prior_mean not in ("commanded", "zero"):
@@ -75,6 +78,8 @@ class ARVelocityModels:
             restarts=gp.restarts,
             maxiter=100,
             surprise=surprise,
+            surprise_restarts=surprise_restarts,
+            surprise_growth=surprise_growth,
             backend=backend,
             seed=seed,
         )

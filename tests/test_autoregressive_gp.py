@@ -280,3 +280,43 @@ def test_views_equal_direct_predictions_at_the_cell_centres():
     assert all(m.summary()["rungs"][i]["n_last_fit"] >= 8 for i in range(3))
     tab = views[2].tabular(Rewards(), goal_cell=0)
     np.testing.assert_allclose(tab.prob.sum(axis=-1), 1.0)
+
+
+def test_a_surprise_refit_starts_from_the_current_parameters_only(monkeypatch):
+    """With ``surprise_restarts`` 0, scheduled refits search with random restarts, a surprising
+    sample only corrects the current fit locally (a refit from the current parameters alone)."""
+    m = ladder_model(surprise=4.0, surprise_restarts=0)
+    agreeing_top_samples(m)
+    starts = []
+    original = AutoregressiveGP._random_start
+
+    def counted(self, *args):
+        starts.append(1)
+        return original(self, *args)
+
+    monkeypatch.setattr(AutoregressiveGP, "_random_start", counted)
+    c, a = DOOR
+    m.add(1, c, a, c, dt=1.0, speed=1.0)
+    assert m.summary()["rungs"][1]["n_last_fit"] == m.n(1)  # refitted on the surprise
+    assert starts == []
+    m.refit(1)  # asked (as the doubling schedule does): with the restarts
+    assert len(starts) == m.model.restarts == 1
+
+
+def test_surprise_refits_wait_until_the_rung_has_grown():
+    """With ``surprise_growth`` 0.5, a rung last fitted at n = 10 refits on a surprise only once
+    it holds more than 15 samples: a burst of surprises is one refit, not one per sample."""
+    m = ladder_model(surprise=4.0, surprise_growth=0.5)
+    agreeing_top_samples(m)
+    assert m.summary()["rungs"][1]["n_last_fit"] == m.n(1) == 10
+    c, a = DOOR
+    m.add(1, c, a, c, dt=1.0, speed=1.0)  # surprising, but only one sample more: no refit
+    assert m.summary()["rungs"][1]["n_last_fit"] == 10
+    rng = np.random.default_rng(2)
+    for c, a in TOP[:4]:
+        c = np.array(c)
+        m.add(1, c, a, c + ACTIONS[a] + rng.normal(0, 0.01, 2), dt=1.0, speed=1.0)
+    assert m.n(1) == 15 and m.summary()["rungs"][1]["n_last_fit"] == 10
+    far = np.array([-3.0, 3.0])  # free in rung 0; this one is blocked too
+    m.add(1, far, 1, far, dt=1.0, speed=1.0)
+    assert m.summary()["rungs"][1]["n_last_fit"] == 16

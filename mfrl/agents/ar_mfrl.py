@@ -2,7 +2,8 @@
 
 The model of rung ``i`` is an autoregressive multi-fidelity GP (Kennedy & O'Hagan): ``rho`` times
 the rung below plus a discrepancy GP, ``rho`` and the discrepancy's kernel fitted by the marginal
-likelihood (:mod:`mfrl.dynamics_ar`), refitted also after a surprising sample. Its discrepancy
+likelihood (:mod:`mfrl.dynamics_ar`), refitted also after a surprising sample (from the current
+hyperparameters, once the rung has grown by an eighth since its last fit). Its discrepancy
 starts with a small prior variance (``trust_var``): where nothing contradicts the rung below, what
 it learned counts as known here too. A sample of rung ``i`` *contradicts* the rung below when its
 velocity differs from the rung below's prediction by more than ``contradiction`` (in moves) and
@@ -67,6 +68,14 @@ from mfrl.runlog import Sample
 
 #: A sample this many predictive std from its rung's model refits that rung's hyperparameters.
 Z_SURPRISE = 4.0
+#: A surprise refit starts from the current hyperparameters only (random restarts are the
+#: scheduled refits'): one sample moves the likelihood's optimum locally, if at all.
+SURPRISE_RESTARTS = 0
+#: A surprise refits a rung only once it holds this fraction more samples than at its last fit:
+#: on the noisy bottom rung a slipped or blocked move surprises the fit again and again (the
+#: noise's tail, which no Gaussian noise variance explains), and the fit one sample later is the
+#: same. So surprise refits grow with log n, not n.
+SURPRISE_GROWTH = 0.125
 #: A contradicting sample differs from the rung below's prediction by this many std too.
 Z_CONTRADICTION = 3.0
 #: Cell offsets a move is counted by (dx, dy in -2..2), and each action's commanded offset.
@@ -96,6 +105,8 @@ class ARMFRL(Agent):
             seed=cfg.seed * 1000,
             delta_signal_var=a.trust_var,
             surprise=Z_SURPRISE,
+            surprise_restarts=SURPRISE_RESTARTS,
+            surprise_growth=SURPRISE_GROWTH,
         )
         #: per rung i >= 1: a GP of rung i's own samples (used where rung i distrusts below)
         self.own = [None] + [

@@ -15,7 +15,8 @@ samples exist becomes small), and one that is contradicted is not.
 
 Refits happen on the doubling schedule of :class:`~mfrl.gp.ExactGP` (rung ``i`` refits when its
 ``n`` reaches twice the ``n`` of its last fit), on a surprising sample if ``surprise`` is set (a
-standardised residual above it), and whenever :meth:`AutoregressiveGP.fit_rung` is called. When a
+standardised residual above it; ``surprise_restarts`` and ``surprise_growth`` make those refits
+cheaper and rarer), and whenever :meth:`AutoregressiveGP.fit_rung` is called. When a
 rung learns or refits, the targets of the rungs above are recomputed lazily, before they are next
 used (the factor is kept: only ``beta = L^{-1} T`` changes, O(n^2)).
 """
@@ -65,6 +66,10 @@ class AutoregressiveGP:
         maxiter: L-BFGS-B iteration limit per start.
         surprise: refit a rung when a new sample's standardised residual (largest over the
             outputs, against ``var_i + noise_i``) exceeds this; ``None``: never.
+        surprise_restarts: random starts of a surprise refit (besides the current parameters);
+            ``None``: ``restarts``.
+        surprise_growth: a surprise refits rung ``i`` only once its ``n`` exceeds its ``n`` at
+            its last fit by more than this fraction (0: any new sample).
         backend: ``"numpy"`` (analytic gradient) or ``"jax"`` (autodiff) for the likelihood.
         seed: seed of the subsets and restarts.
     """
@@ -86,6 +91,8 @@ class AutoregressiveGP:
         restarts: int = 1,
         maxiter: int = 100,
         surprise: float | None = None,
+        surprise_restarts: int | None = None,
+        surprise_growth: float = 0.0,
         backend: Backend = "numpy",
         seed: int | None = 0,
     ):
@@ -106,6 +113,8 @@ class AutoregressiveGP:
         self.restarts = int(restarts)
         self.maxiter = int(maxiter)
         self.surprise = surprise
+        self.surprise_restarts = restarts if surprise_restarts is None else int(surprise_restarts)
+        self.surprise_growth = float(surprise_growth)
         self.backend: Backend = backend
         self._lml = _lml_function(backend)
         self._rng = np.random.default_rng(seed)
@@ -226,7 +235,8 @@ class AutoregressiveGP:
         self.retarget(i)
         below = self.mean(i - 1, x) if i else np.zeros_like(y)
         surprised = False
-        if self.optimize and self.surprise is not None:
+        fresh = self.gps[i].n_ + len(x) > (1.0 + self.surprise_growth) * self._n_last_fit[i]
+        if self.optimize and self.surprise is not None and fresh:
             mu, var = self.predict(i, x)
             z2 = (y - mu) ** 2 / (var + self.noise_var(i))[:, None]
             surprised = bool(np.max(z2) > self.surprise**2)
@@ -237,10 +247,11 @@ class AutoregressiveGP:
         n = gp.n_
         due = self.refit == "doubling" and n >= max(self.min_refit_points, 2 * self._n_last_fit[i])
         if self.optimize and (due or surprised):
-            self.fit_rung(i)
+            self.fit_rung(i, restarts=None if due else self.surprise_restarts)
 
-    def fit_rung(self, i: int) -> None:
-        """Maximise rung ``i``'s log marginal likelihood over its parameters (and refactorise)."""
+    def fit_rung(self, i: int, restarts: int | None = None) -> None:
+        """Maximise rung ``i``'s log marginal likelihood over its parameters (and refactorise),
+        from the current parameters and ``restarts`` random starts (default ``self.restarts``)."""
         self.retarget(i)
         gp = self.gps[i]
         n = gp.n_
@@ -252,7 +263,7 @@ class AutoregressiveGP:
         if n > self.max_fit_points:
             idx = np.sort(self._rng.choice(n, self.max_fit_points, replace=False))
             X, Y, M = X[idx], Y[idx], M[idx]
-        best = self._optimise(i, X, Y, M)
+        best = self._optimise(i, X, Y, M, self.restarts if restarts is None else restarts)
         if best is None:
             return
         p, lml, nit, ok = best
@@ -268,14 +279,14 @@ class AutoregressiveGP:
         rho = self.rho_bounds if i else (0.0, 0.0)
         return np.vstack([rho, self.bounds[i]])
 
-    def _optimise(self, i: int, X, Y, M):
+    def _optimise(self, i: int, X, Y, M, restarts: int):
         """Best ``(params, lml, nit, success)`` over the starts, or None if every start failed."""
         bounds = self._param_bounds(i)
         free = slice(1, None) if i == 0 else slice(None)  # rung 0 has no rho
         b = bounds[free]
         fixed = self.params(i)
         starts = [np.clip(fixed[free], b[:, 0], b[:, 1])]
-        starts += [self._random_start(b, X, Y) for _ in range(self.restarts)]
+        starts += [self._random_start(b, X, Y) for _ in range(restarts)]
 
         def objective(q):
             p = fixed.copy()

@@ -118,24 +118,37 @@ def test_a_loop_or_a_stall_ends_the_run_with_a_reason(tiny):
     ladder.close()
 
 
-def _back_and_forth(ag, n: int, start: int = 0) -> None:
-    """Feed ``n`` moves between (-3, -3) and (-3, -2) of the tiny world's bottom rung."""
+def _back_and_forth(ag, n: int, start: int = 0, rung: int = 0) -> None:
+    """Feed ``n`` moves between (-3, -3) and (-3, -2) of the tiny world's rung ``rung``."""
     from mfrl.runlog import Sample
 
     for k in range(n):
         a, b = ([-3.0, -3.0], [-3.0, -2.0]) if k % 2 == 0 else ([-3.0, -2.0], [-3.0, -3.0])
-        ag.observe(Sample(start + k, "grid", 0, a, k % 2, b, -1.0, False, 0.0), live=False)
+        ag.observe(Sample(start + k, "grid", rung, a, k % 2, b, -1.0, False, 0.0), live=False)
 
 
 def test_a_loop_is_repeats_that_teach_nothing(tiny):
     # the first known_samples moves of each pair teach the model: not a loop yet
     _, ladder, ag = make(tiny, repeat_limit=4, known_samples=5)
-    _back_and_forth(ag, 10)
+    _back_and_forth(ag, 10, rung=1)
     assert not ag.stopped
-    # then the same two known moves over and over: a loop, with its reason
-    _back_and_forth(ag, 10, start=10)
+    # then the same two known moves over and over in the top rung: a loop, with its reason
+    _back_and_forth(ag, 10, start=10, rung=1)
     assert ag.stopped and not ag.converged
-    assert ag.stop_reason.startswith("loop: rung 0")
+    assert ag.stop_reason.startswith("loop: rung 1")
+    ladder.close()
+
+
+def test_a_loop_in_a_lower_rung_steps_up(tiny):
+    """The rung below circles over two known pairs (a noisy rung's plan can wait there for a
+    rare slip): it has nothing more to teach there, so the agent steps up instead of stopping."""
+    _, ladder, ag = make(tiny, repeat_limit=4, known_samples=5)
+    _back_and_forth(ag, 20)
+    assert not ag.stopped and ag.d == 0
+    ladder[0].reset(position=np.array([-3.0, -3.0]))
+    ag.choose()
+    assert ag.d == 1 and ag.switches[-1]["reason"] == "up"
+    assert not ag.stopped
     ladder.close()
 
 
@@ -182,33 +195,4 @@ def test_a_hopeless_plan_revokes_the_trust_in_untried_blocked_moves(tiny):
     assert ag.revoked[1] == 3
     assert not ag.trusted[1][start, 1:].any() and ag.trusted[1][start, 0]
     assert not ag._hopeless(1, start)
-    ladder.close()
-
-
-def test_a_lower_rung_whose_likely_route_circles_over_known_pairs_steps_up(tiny):
-    """The noisy rung below knows both moves between the start and the cell above it; the plan
-    waits there for the rare move that slips diagonally past (a third of the down moves): its
-    most likely course goes round and round over known pairs. Flying that teaches nothing, so
-    the agent steps up instead of looping in the rung below."""
-    from mfrl.agents.ar_mfrl import STAY
-
-    _, ladder, ag = make(tiny)
-    grid = ladder[0].grid
-    a, b = (int(grid.cells_of(np.array([p]))[0]) for p in ([-3.0, -3.0], [-3.0, -2.0]))
-    up, down, slip = (
-        int(np.flatnonzero((o == OFFSETS).all(axis=1))[0]) for o in ((0, 1), (0, -1), (1, -1))
-    )
-    for cell in (a, b):
-        ag.counts[0][cell] = 3
-        ag.hits[0][cell, :, STAY] = 3  # every other move from both cells blocked
-    ag.hits[0][a, 0] = 0
-    ag.hits[0][a, 0, up] = 3
-    ag.hits[0][b, 1] = 0
-    ag.hits[0][b, 1, down], ag.hits[0][b, 1, slip] = 2, 1
-    ag._stale(0)
-    ladder[0].reset(position=grid.centre(grid.cell_of(np.array([-3.0, -3.0]))))
-    assert ag.d == 0 and ag.route(0, a) is None and not ag._hopeless(0, a)
-    assert ag.plan(0).policy[a] == 0 and ag.plan(0).policy[b] == 1
-    ag.choose()
-    assert ag.d == 1 and ag.switches[-1]["reason"] == "up"
     ladder.close()

@@ -33,18 +33,17 @@ covers that case.
 Switching: in rung ``d > 0`` the agent steps down when the chosen pair is unknown in ``d``, is
 trusted there, and is unknown in ``d - 1`` too (the rung below can teach it cheaply; the action is
 then taken there). In rung ``d < top`` it steps up once rung ``d``'s greedy route from where it is
-(each action's most likely successor) uses known pairs only until it reaches the goal or comes
-back to a cell it passed, or once rung ``d``'s optimistic plan sees no way to the goal from where
-it is. A route that circles back over known pairs is a plan waiting for a rare outcome of the
-rung's noise (a move that slips two cells or past a corner); on a noisy lower rung a long route
-between walls can also be worth less than wandering. Either way that rung has nothing more to
-teach there, and flying the circle would only repeat known pairs until the loop rule stopped the
-run. Learning ends at any top-rung goal once the
-greedy route from the start has been flown, pair by pair, in the top rung. It also ends, with
-``converged = false`` and ``stop_reason``, when an episode in any rung takes one pair more than
-``repeat_limit`` times since its last sample of a pair not yet known (a loop its model does not
-explain: exploring a long dead end and coming back crosses the same cells, but learns on the
-way) or no top-rung goal came in ``stall`` samples.
+to the goal uses known pairs only, or once rung ``d``'s optimistic plan sees no way to the goal
+from where it is (on a noisy lower rung, a long route between walls can be worth less than
+wandering: that rung has nothing more to teach there), or once an episode there takes one pair
+more than ``repeat_limit`` times since its last sample of a pair not yet known (a loop: a noisy
+rung's plan can circle over known pairs, waiting for a rare slip of its noise that the few
+samples of a known pair over-estimate; that rung has nothing more to teach there either, and the
+rung above decides). Learning ends at any top-rung goal once the greedy route from the start has
+been flown, pair by pair, in the top rung. It also ends, with ``converged = false`` and
+``stop_reason``, when an episode in the top rung loops so (a loop its model does not explain:
+exploring a long dead end and coming back crosses the same cells, but learns on the way) or no
+top-rung goal came in ``stall`` samples.
 
 Over 400 lines on purpose: one learner's model views, trust bookkeeping, empirical planner and
 switching rules share its per-rung state.
@@ -149,6 +148,8 @@ class ARMFRL(Agent):
         self.stopped = False
         self._replan: set[int] = set()
         self.episode_pairs: dict[tuple[int, int], int] = {}
+        #: a rung below the top looped (see the module docstring): step up at the next choice
+        self._looped = False
         self.top_since_goal = 0
         top_cells = ladder.top.grid.n_cells
         self.stall = a.stall or max(200, STALL_PER_CELL * top_cells)
@@ -281,37 +282,35 @@ class ARMFRL(Agent):
     def route(self, d: int, cell: int) -> list[tuple[int, int]] | None:
         """Rung ``d``'s greedy route from ``cell`` along each action's most likely successor, as
         (cell, action) pairs; None if it never reaches the goal."""
-        pairs, reached = self._walk(d, cell)
-        return pairs if reached else None
-
-    def _walk(self, d: int, cell: int) -> tuple[list[tuple[int, int]], bool]:
-        """The pairs of rung ``d``'s greedy route from ``cell`` (each action's most likely
-        successor) until it reaches the goal (True) or comes back to a cell it passed (False)."""
         rung = self.ladder[d]
         plan = self.plan(d)
         tab = self.optimistic(d)
         pairs, seen = [], set()
         while cell != rung.goal_cell:
             if cell in seen or tab.terminal[cell]:
-                return pairs, False
+                return None
             seen.add(cell)
             act = int(plan.policy[cell])
             pairs.append((cell, act))
             cell = int(tab.succ[cell, act, int(np.argmax(tab.prob[cell, act]))])
-        return pairs, True
+        return pairs
 
     # --- acting --------------------------------------------------------------------------------
     def choose(self) -> tuple[int, float]:
         d = self.d
         if d < self.top:
             known = self.known(d)
+            pairs = self.route(d, self._cell(d, self.position))
             here = self._cell(d, self.position)
-            pairs, _ = self._walk(d, here)
-            if all(known[c, u] for c, u in pairs) or self._hopeless(d, here):
-                # the route is known here, or its likely course circles back over known pairs
-                # (the plan waits for a rare outcome of this rung's noise: flying it again
-                # teaches nothing), or this rung sees no way on (its own noise and collisions
-                # make every route worse than wandering): it has nothing to teach
+            looped, self._looped = self._looped, False
+            if (
+                looped
+                or (pairs is not None and all(known[c, u] for c, u in pairs))
+                or self._hopeless(d, here)
+            ):
+                # the route is known here, or this rung sees no way on (its own noise and
+                # collisions make every route worse than wandering), or it loops over known
+                # pairs: it has nothing to teach
                 self.switch(d + 1, "up")
                 d = self.d
         cell = self._cell(d, self.position)
@@ -343,7 +342,10 @@ class ARMFRL(Agent):
         self.hits[d][cell, s.action, _offset(rung.grid, state, nxt)] += 1
         key = (cell, int(s.action))
         self.episode_pairs[key] = self.episode_pairs.get(key, 0) + 1
-        if self.episode_pairs[key] > self.cfg.agent.repeat_limit:
+        if self.episode_pairs[key] > self.cfg.agent.repeat_limit and d < self.top:
+            self._looped = True  # the next choice steps up
+            self.episode_pairs.clear()
+        elif self.episode_pairs[key] > self.cfg.agent.repeat_limit:
             self._stop(
                 f"loop: rung {d} cell {cell} action {s.action} taken "
                 f"{self.episode_pairs[key]} times in one episode"
@@ -420,9 +422,11 @@ class ARMFRL(Agent):
     def _end_episode(self) -> None:
         super()._end_episode()
         self.episode_pairs = {}
+        self._looped = False
 
     def on_switched(self, event: dict[str, Any]) -> None:
         self.episode_pairs = {}
+        self._looped = False
 
     # --- what it would fly, and reporting -------------------------------------------------------
     def policy(self) -> np.ndarray:

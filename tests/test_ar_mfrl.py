@@ -118,24 +118,37 @@ def test_a_loop_or_a_stall_ends_the_run_with_a_reason(tiny):
     ladder.close()
 
 
-def _back_and_forth(ag, n: int, start: int = 0) -> None:
-    """Feed ``n`` moves between (-3, -3) and (-3, -2) of the tiny world's bottom rung."""
+def _back_and_forth(ag, n: int, start: int = 0, rung: int = 0) -> None:
+    """Feed ``n`` moves between (-3, -3) and (-3, -2) of the tiny world's rung ``rung``."""
     from mfrl.runlog import Sample
 
     for k in range(n):
         a, b = ([-3.0, -3.0], [-3.0, -2.0]) if k % 2 == 0 else ([-3.0, -2.0], [-3.0, -3.0])
-        ag.observe(Sample(start + k, "grid", 0, a, k % 2, b, -1.0, False, 0.0), live=False)
+        ag.observe(Sample(start + k, "grid", rung, a, k % 2, b, -1.0, False, 0.0), live=False)
 
 
 def test_a_loop_is_repeats_that_teach_nothing(tiny):
     # the first known_samples moves of each pair teach the model: not a loop yet
     _, ladder, ag = make(tiny, repeat_limit=4, known_samples=5)
-    _back_and_forth(ag, 10)
+    _back_and_forth(ag, 10, rung=1)
     assert not ag.stopped
-    # then the same two known moves over and over: a loop, with its reason
-    _back_and_forth(ag, 10, start=10)
+    # then the same two known moves over and over in the top rung: a loop, with its reason
+    _back_and_forth(ag, 10, start=10, rung=1)
     assert ag.stopped and not ag.converged
-    assert ag.stop_reason.startswith("loop: rung 0")
+    assert ag.stop_reason.startswith("loop: rung 1")
+    ladder.close()
+
+
+def test_a_loop_in_a_lower_rung_steps_up(tiny):
+    """The rung below circles over two known pairs (a noisy rung's plan can wait there for a
+    rare slip): it has nothing more to teach there, so the agent steps up instead of stopping."""
+    _, ladder, ag = make(tiny, repeat_limit=4, known_samples=5)
+    _back_and_forth(ag, 20)
+    assert not ag.stopped and ag.d == 0
+    ladder[0].reset(position=np.array([-3.0, -3.0]))
+    ag.choose()
+    assert ag.d == 1 and ag.switches[-1]["reason"] == "up"
+    assert not ag.stopped
     ladder.close()
 
 

@@ -2,7 +2,8 @@
 
 The model of rung ``i`` is an autoregressive multi-fidelity GP (Kennedy & O'Hagan): ``rho`` times
 the rung below plus a discrepancy GP, ``rho`` and the discrepancy's kernel fitted by the marginal
-likelihood (:mod:`mfrl.dynamics_ar`), refitted also after a surprising sample. Its discrepancy
+likelihood (:mod:`mfrl.dynamics_ar`), refitted also after a surprising sample (from the current
+hyperparameters, once the rung has grown by an eighth since its last fit). Its discrepancy
 starts with a small prior variance (``trust_var``): where nothing contradicts the rung below, what
 it learned counts as known here too. A sample of rung ``i`` *contradicts* the rung below when its
 velocity differs from the rung below's prediction by more than ``contradiction`` (in moves) and
@@ -34,12 +35,15 @@ trusted there, and is unknown in ``d - 1`` too (the rung below can teach it chea
 then taken there). In rung ``d < top`` it steps up once rung ``d``'s greedy route from where it is
 to the goal uses known pairs only, or once rung ``d``'s optimistic plan sees no way to the goal
 from where it is (on a noisy lower rung, a long route between walls can be worth less than
-wandering: that rung has nothing more to teach there). Learning ends at any top-rung goal once the
-greedy route from the start has been flown, pair by pair, in the top rung. It also ends, with
-``converged = false`` and ``stop_reason``, when an episode in any rung takes one pair more than
-``repeat_limit`` times since its last sample of a pair not yet known (a loop its model does not
-explain: exploring a long dead end and coming back crosses the same cells, but learns on the
-way) or no top-rung goal came in ``stall`` samples.
+wandering: that rung has nothing more to teach there), or once an episode there takes one pair
+more than ``repeat_limit`` times since its last sample of a pair not yet known (a loop: a noisy
+rung's plan can circle over known pairs, waiting for a rare slip of its noise that the few
+samples of a known pair over-estimate; that rung has nothing more to teach there either, and the
+rung above decides). Learning ends at any top-rung goal once the greedy route from the start has
+been flown, pair by pair, in the top rung. It also ends, with ``converged = false`` and
+``stop_reason``, when an episode in the top rung loops so (a loop its model does not explain:
+exploring a long dead end and coming back crosses the same cells, but learns on the way) or no
+top-rung goal came in ``stall`` samples.
 
 Over 400 lines on purpose: one learner's model views, trust bookkeeping, empirical planner and
 switching rules share its per-rung state.
@@ -63,6 +67,14 @@ from mfrl.runlog import Sample
 
 #: A sample this many predictive std from its rung's model refits that rung's hyperparameters.
 Z_SURPRISE = 4.0
+#: A surprise refit starts from the current hyperparameters only (random restarts are the
+#: scheduled refits'): one sample moves the likelihood's optimum locally, if at all.
+SURPRISE_RESTARTS = 0
+#: A surprise refits a rung only once it holds this fraction more samples than at its last fit:
+#: on the noisy bottom rung a slipped or blocked move surprises the fit again and again (the
+#: noise's tail, which no Gaussian noise variance explains), and the fit one sample later is the
+#: same. So surprise refits grow with log n, not n.
+SURPRISE_GROWTH = 0.125
 #: A contradicting sample differs from the rung below's prediction by this many std too.
 Z_CONTRADICTION = 3.0
 #: Cell offsets a move is counted by (dx, dy in -2..2), and each action's commanded offset.
@@ -92,6 +104,8 @@ class ARMFRL(Agent):
             seed=cfg.seed * 1000,
             delta_signal_var=a.trust_var,
             surprise=Z_SURPRISE,
+            surprise_restarts=SURPRISE_RESTARTS,
+            surprise_growth=SURPRISE_GROWTH,
         )
         #: per rung i >= 1: a GP of rung i's own samples (used where rung i distrusts below)
         self.own = [None] + [
@@ -134,6 +148,8 @@ class ARMFRL(Agent):
         self.stopped = False
         self._replan: set[int] = set()
         self.episode_pairs: dict[tuple[int, int], int] = {}
+        #: a rung below the top looped (see the module docstring): step up at the next choice
+        self._looped = False
         self.top_since_goal = 0
         top_cells = ladder.top.grid.n_cells
         self.stall = a.stall or max(200, STALL_PER_CELL * top_cells)
@@ -286,11 +302,15 @@ class ARMFRL(Agent):
             known = self.known(d)
             pairs = self.route(d, self._cell(d, self.position))
             here = self._cell(d, self.position)
-            if (pairs is not None and all(known[c, u] for c, u in pairs)) or self._hopeless(
-                d, here
+            looped, self._looped = self._looped, False
+            if (
+                looped
+                or (pairs is not None and all(known[c, u] for c, u in pairs))
+                or self._hopeless(d, here)
             ):
                 # the route is known here, or this rung sees no way on (its own noise and
-                # collisions make every route worse than wandering): it has nothing to teach
+                # collisions make every route worse than wandering), or it loops over known
+                # pairs: it has nothing to teach
                 self.switch(d + 1, "up")
                 d = self.d
         cell = self._cell(d, self.position)
@@ -322,7 +342,10 @@ class ARMFRL(Agent):
         self.hits[d][cell, s.action, _offset(rung.grid, state, nxt)] += 1
         key = (cell, int(s.action))
         self.episode_pairs[key] = self.episode_pairs.get(key, 0) + 1
-        if self.episode_pairs[key] > self.cfg.agent.repeat_limit:
+        if self.episode_pairs[key] > self.cfg.agent.repeat_limit and d < self.top:
+            self._looped = True  # the next choice steps up
+            self.episode_pairs.clear()
+        elif self.episode_pairs[key] > self.cfg.agent.repeat_limit:
             self._stop(
                 f"loop: rung {d} cell {cell} action {s.action} taken "
                 f"{self.episode_pairs[key]} times in one episode"
@@ -399,9 +422,11 @@ class ARMFRL(Agent):
     def _end_episode(self) -> None:
         super()._end_episode()
         self.episode_pairs = {}
+        self._looped = False
 
     def on_switched(self, event: dict[str, Any]) -> None:
         self.episode_pairs = {}
+        self._looped = False
 
     # --- what it would fly, and reporting -------------------------------------------------------
     def policy(self) -> np.ndarray:
